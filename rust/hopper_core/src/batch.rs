@@ -1,0 +1,145 @@
+//! N independent hoppers stepped in one call, in parallel where N makes it pay.
+//!
+//! Each system's arithmetic is the same whichever thread runs it and whatever
+//! else is in the batch, so results are bit-identical for any thread count and
+//! any batch size (tested).
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::math::Real;
+use crate::params::Model;
+use crate::state::State;
+use crate::system::{SimConfig, System};
+
+/// Substeps per rayon task below which splitting costs more than it saves
+/// (one substep is ~0.1–0.3 µs, a rayon split a few µs).
+const MIN_SUBSTEPS_PER_TASK: usize = 2048;
+
+/// A batch of systems sharing one [`SimConfig`].
+pub struct Batch {
+    config: SimConfig,
+    systems: Vec<System>,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl Batch {
+    /// `models.len()` systems, each at rest upright. `threads = 0` uses all cores,
+    /// `1` steps serially without a thread pool.
+    pub fn new(models: Vec<Model>, config: SimConfig, threads: usize) -> Result<Batch> {
+        config.validate()?;
+        if models.is_empty() {
+            return Err(Error::InvalidConfig { name: "num_systems", reason: "must be at least 1".into() });
+        }
+        let pool = if threads == 1 {
+            None
+        } else {
+            Some(rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| {
+                Error::InvalidConfig { name: "num_threads", reason: e.to_string() }
+            })?)
+        };
+        Ok(Batch { config, systems: models.into_iter().map(System::new).collect(), pool })
+    }
+
+    /// Number of systems.
+    pub fn len(&self) -> usize {
+        self.systems.len()
+    }
+
+    /// Always false: a batch has at least one system.
+    pub fn is_empty(&self) -> bool {
+        self.systems.is_empty()
+    }
+
+    /// Integration settings.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Number of worker threads used for large batches.
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+    }
+
+    /// All systems.
+    pub fn systems(&self) -> &[System] {
+        &self.systems
+    }
+
+    fn check_index(&self, index: usize) -> Result<()> {
+        if index >= self.systems.len() {
+            return Err(Error::Index { index, len: self.systems.len() });
+        }
+        Ok(())
+    }
+
+    /// System `index`.
+    pub fn system(&self, index: usize) -> Result<&System> {
+        self.check_index(index)?;
+        Ok(&self.systems[index])
+    }
+
+    /// Sets the state of system `index` (clears its divergence flag).
+    pub fn set_state(&mut self, index: usize, s: &State) -> Result<()> {
+        self.check_index(index)?;
+        self.systems[index].set_state(s, index)
+    }
+
+    /// Sets the states of `indices` from `states`, all or nothing: every state is
+    /// checked before any is written.
+    pub fn set_states(&mut self, indices: &[usize], states: &[State]) -> Result<()> {
+        if indices.len() != states.len() {
+            return Err(Error::Shape { what: "states", expected: indices.len(), got: states.len() });
+        }
+        for (&i, s) in indices.iter().zip(states) {
+            self.check_index(i)?;
+            if let Some(c) = s.iter().position(|v| !v.is_finite()) {
+                return Err(Error::NonFinite { what: "state", index: i, component: Some(c) });
+            }
+        }
+        for (&i, s) in indices.iter().zip(states) {
+            self.systems[i].set_state(s, i)?;
+        }
+        Ok(())
+    }
+
+    /// Replaces the model of system `index`.
+    pub fn set_model(&mut self, index: usize, model: Model) -> Result<()> {
+        self.check_index(index)?;
+        self.systems[index].set_model(model);
+        Ok(())
+    }
+
+    /// Advances every system by `substeps` physics steps with its torque in `tau`
+    /// held constant (zero-order hold). All torques are checked first: on a bad
+    /// one nothing is advanced.
+    pub fn step(&mut self, tau: &[Real], substeps: usize) -> Result<()> {
+        if tau.len() != self.systems.len() {
+            return Err(Error::Shape { what: "torque", expected: self.systems.len(), got: tau.len() });
+        }
+        if let Some(i) = tau.iter().position(|t| !t.is_finite()) {
+            return Err(Error::NonFinite { what: "torque", index: i, component: None });
+        }
+        let cfg = self.config;
+        let work = self.systems.len() * substeps;
+        match &self.pool {
+            Some(pool) if work >= 2 * MIN_SUBSTEPS_PER_TASK => {
+                let min_len = MIN_SUBSTEPS_PER_TASK.div_ceil(substeps.max(1));
+                let systems = &mut self.systems;
+                pool.install(|| {
+                    systems
+                        .par_iter_mut()
+                        .zip(tau.par_iter())
+                        .with_min_len(min_len)
+                        .for_each(|(s, &t)| s.advance(&cfg, t, substeps));
+                });
+            }
+            _ => {
+                for (s, &t) in self.systems.iter_mut().zip(tau) {
+                    s.advance(&cfg, t, substeps);
+                }
+            }
+        }
+        Ok(())
+    }
+}
