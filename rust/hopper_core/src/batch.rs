@@ -34,9 +34,12 @@ impl Batch {
         let pool = if threads == 1 {
             None
         } else {
-            Some(rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| {
-                Error::InvalidConfig { name: "num_threads", reason: e.to_string() }
-            })?)
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| Error::InvalidConfig { name: "num_threads", reason: e.to_string() })?,
+            )
         };
         Ok(Batch { config, systems: models.into_iter().map(System::new).collect(), pool })
     }

@@ -49,43 +49,19 @@ pub fn contact(p: &Params, y: Real, vx: Real, vy: Real, u: Real) -> Contact {
     Contact { fx: 0.0, fy: 0.0, u_dot: -(p.kt / p.dt) * u, in_contact: false, slipping: false }
 }
 
-/// Partial derivatives of `(Fx, Fy)` and of `u̇` with respect to `(y, ẋ, ẏ, u)`.
-///
-/// Only the stiff terms are kept: the damper and spring slopes that scale with
-/// `√z`. The `∂√z/∂y` terms (which blow up as `z → 0`) are dropped; the Rosenbrock-W
-/// integrator that uses this keeps its order with any Jacobian approximation, the
-/// approximation only has to capture the stiff directions for stability.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ContactJacobian {
-    /// Rows `Fx`, `Fy`; columns `y, ẋ, ẏ, u`.
-    pub force: [[Real; 4]; 2],
-    /// `∂u̇/∂(y, ẋ, ẏ, u)`.
-    pub u_dot: [Real; 4],
-}
-
-/// The stiff part of the Jacobian of eq (7) at the same point as [`contact`].
+/// Upper bound on the magnitude of the fastest contact eigenvalue [1/s] for a
+/// foot at height `y` with inverse effective masses `inv_mass_x`, `inv_mass_y`
+/// (`(M⁻¹)₀₀`, `(M⁻¹)₁₁`). Each direction is a spring-damper on the foot:
+/// `|λ| ≤ D √z / m + √(K √z / m)` bounds both the overdamped and the oscillatory root.
 #[inline]
-pub fn contact_jacobian(p: &Params, y: Real, c: &Contact) -> ContactJacobian {
-    let relax = -p.kt / p.dt;
-    if !c.in_contact {
-        return ContactJacobian { force: [[0.0; 4]; 2], u_dot: [0.0, 0.0, 0.0, relax] };
+pub fn stiff_rate(p: &Params, y: Real, inv_mass_x: Real, inv_mass_y: Real) -> Real {
+    if y >= 0.0 {
+        return 0.0;
     }
     let sz = (-y).sqrt();
-    let dfy_dy = -1.5 * p.kn * sz;
-    let dfy_dvy = -p.dn * sz;
-    let fy = [dfy_dy, 0.0, dfy_dvy, 0.0];
-    if !c.slipping {
-        ContactJacobian {
-            force: [[0.0, -p.dt * sz, 0.0, p.kt * sz], fy],
-            u_dot: [0.0, -1.0, 0.0, 0.0],
-        }
-    } else {
-        let ms = p.mu.copysign(c.fx);
-        ContactJacobian {
-            force: [[ms * dfy_dy, 0.0, ms * dfy_dvy, 0.0], fy],
-            u_dot: [ms * dfy_dy / (p.dt * sz), 0.0, ms * dfy_dvy / (p.dt * sz), relax],
-        }
-    }
+    let tangential = p.dt * sz * inv_mass_x + (p.kt * sz * inv_mass_x).sqrt();
+    let normal = p.dn * sz * inv_mass_y + (1.5 * p.kn * sz * inv_mass_y).sqrt();
+    tangential.max(normal)
 }
 
 #[cfg(test)]

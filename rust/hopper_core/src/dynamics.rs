@@ -30,12 +30,7 @@ impl Trig {
 /// The blocks of `M = [[c I, A], [Aᵀ, D]]`: `A` couples foot translation and joint rates.
 #[inline]
 fn blocks(m: &Model, t: &Trig) -> (Mat2, Mat2) {
-    let a = Mat2::new(
-        -(m.c4 * t.s1 + m.c5 * t.s12),
-        -m.c5 * t.s12,
-        m.c4 * t.k1 + m.c5 * t.k12,
-        m.c5 * t.k12,
-    );
+    let a = Mat2::new(-(m.c4 * t.s1 + m.c5 * t.s12), -m.c5 * t.s12, m.c4 * t.k1 + m.c5 * t.k12, m.c5 * t.k12);
     let d11 = m.c1 + m.c2 + 2.0 * m.c3 * t.k2;
     let d12 = m.c2 + m.c3 * t.k2;
     (a, Mat2::new(d11, d12, d12, m.c2))
@@ -92,6 +87,22 @@ pub fn solve_mass(m: &Model, t: &Trig, f: &Vec4) -> Vec4 {
     );
     let xydd = (f_xy - a * qdd) * inv_c;
     Vec4::new(xydd[0], xydd[1], qdd[0], qdd[1])
+}
+
+/// `(M⁻¹)₀₀` and `(M⁻¹)₁₁`: the inverse effective masses of the foot in x and y.
+/// From the block inverse, the foot block of `M⁻¹` is `I/c + A S⁻¹ Aᵀ / c²`.
+#[inline]
+pub fn foot_inverse_mass(m: &Model, t: &Trig) -> (Real, Real) {
+    let (a, d) = blocks(m, t);
+    let inv_c = 1.0 / m.c;
+    let schur = d - a.transpose() * a * inv_c;
+    let det = schur[(0, 0)] * schur[(1, 1)] - schur[(0, 1)] * schur[(1, 0)];
+    // rᵀ S⁻¹ r for a row r of A, with S⁻¹ = adj(S)/det.
+    let quad = |r0: Real, r1: Real| {
+        (schur[(1, 1)] * r0 * r0 - 2.0 * schur[(0, 1)] * r0 * r1 + schur[(0, 0)] * r1 * r1) / det
+    };
+    let ic2 = inv_c * inv_c;
+    (inv_c + ic2 * quad(a[(0, 0)], a[(0, 1)]), inv_c + ic2 * quad(a[(1, 0)], a[(1, 1)]))
 }
 
 /// Generalised accelerations under knee torque `tau` and ground force `(fx, fy)`.

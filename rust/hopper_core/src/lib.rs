@@ -22,7 +22,6 @@ pub mod system;
 pub use batch::Batch;
 pub use contact::Contact;
 pub use error::{Error, Result};
-pub use integrator::Integrator;
 pub use math::Real;
 pub use params::{Model, Params};
 pub use state::State;

@@ -63,15 +63,14 @@ impl Default for Params {
 
 impl Params {
     /// Names of the parameters, in the order of [`Params::to_array`].
-    pub const NAMES: [&'static str; 14] = [
-        "m1", "m2", "l1", "l2", "lc1", "lc2", "i1", "i2", "g", "kn", "kt", "dn", "dt", "mu",
-    ];
+    pub const NAMES: [&'static str; 14] =
+        ["m1", "m2", "l1", "l2", "lc1", "lc2", "i1", "i2", "g", "kn", "kt", "dn", "dt", "mu"];
 
     /// The parameters as an array, in the order of [`Params::NAMES`].
     pub fn to_array(&self) -> [Real; 14] {
         [
-            self.m1, self.m2, self.l1, self.l2, self.lc1, self.lc2, self.i1, self.i2, self.g,
-            self.kn, self.kt, self.dn, self.dt, self.mu,
+            self.m1, self.m2, self.l1, self.l2, self.lc1, self.lc2, self.i1, self.i2, self.g, self.kn,
+            self.kt, self.dn, self.dt, self.mu,
         ]
     }
 
@@ -170,7 +169,8 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters_by_name() {
-        let cases: [(fn(&mut Params), &str); 7] = [
+        type Edit = fn(&mut Params);
+        let cases: [(Edit, &str); 7] = [
             (|p| p.m1 = -1.0, "m1"),
             (|p| p.mu = -0.1, "mu"),
             (|p| p.kn = 0.0, "kn"),

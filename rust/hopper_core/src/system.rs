@@ -2,7 +2,7 @@
 
 use crate::contact::{contact, Contact};
 use crate::error::{Error, Result};
-use crate::integrator::{self, Integrator};
+use crate::integrator;
 use crate::math::Real;
 use crate::params::Model;
 use crate::state::{self, State};
@@ -12,8 +12,6 @@ use crate::state::{self, State};
 pub struct SimConfig {
     /// Physics step [s].
     pub dt: Real,
-    /// Integration scheme.
-    pub integrator: Integrator,
     /// Ground penetration beyond which a system is declared diverged [m]. Standing
     /// compresses the ground 0.7 mm and a 3.3 m/s hop landing about 5 mm; 5 cm is
     /// far past anything physical for this contact, so a state there is garbage.
@@ -21,10 +19,9 @@ pub struct SimConfig {
 }
 
 impl SimConfig {
-    /// Default physics step [s]; see the README's "Integrator" section for the measurements.
-    pub const DEFAULT_DT: Real = 5e-4;
-    /// Default integrator.
-    pub const DEFAULT_INTEGRATOR: Integrator = Integrator::Hybrid;
+    /// Default physics step [s]: RK4 at 2.5e-4 s tracks RK4 at 1e-5 s to 2e-5 rad
+    /// through a 2 m/s landing (README "Integrator"); four steps per 1 kHz control period.
+    pub const DEFAULT_DT: Real = 2.5e-4;
     /// Default divergence bound on penetration [m].
     pub const DEFAULT_MAX_PENETRATION: Real = 0.05;
 
@@ -48,11 +45,7 @@ impl SimConfig {
 
 impl Default for SimConfig {
     fn default() -> Self {
-        SimConfig {
-            dt: Self::DEFAULT_DT,
-            integrator: Self::DEFAULT_INTEGRATOR,
-            max_penetration: Self::DEFAULT_MAX_PENETRATION,
-        }
+        SimConfig { dt: Self::DEFAULT_DT, max_penetration: Self::DEFAULT_MAX_PENETRATION }
     }
 }
 
@@ -131,7 +124,7 @@ impl System {
             return;
         }
         for _ in 0..substeps {
-            let next = integrator::step(cfg.integrator, &self.model, &self.state, tau, cfg.dt);
+            let next = integrator::step(&self.model, &self.state, tau, cfg.dt);
             if !next.iter().all(|v| v.is_finite()) {
                 self.diverged = Some(Divergence::NonFinite);
                 break;
