@@ -1,0 +1,55 @@
+# One command surface for the project: the README, CI and developers all use these targets.
+# `make help` lists them.
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+STAMP := $(VENV)/.installed
+
+.DEFAULT_GOAL := help
+
+help: ## list the targets
+	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  %-12s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet "maturin>=1.7,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.10" "ruff>=0.6"
+	touch $(STAMP)
+
+venv: $(STAMP) ## create .venv with the Python tools
+
+build: venv ## build the Rust extension (release) into the venv
+	$(VENV)/bin/maturin develop --release --quiet
+
+demo: build ## main job: drop the hopper, hold it upright, print the settled contact
+	$(PY) -m hopper_env.demo
+
+test-rust: ## Rust tests of the physics core
+	cargo test --release --workspace --exclude hopper_py
+
+test-python: build ## pytest of the bindings, and the stub check
+	$(PY) -m pytest -q
+	$(PY) -m mypy.stubtest hopper_env._core
+
+lint: venv ## cargo fmt/clippy, ruff check/format
+	cargo fmt --all -- --check
+	cargo clippy --release --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: lint test-rust test-python ## everything CI runs: lint and all tests
+
+bench-venv: venv
+	$(PIP) install --quiet "mujoco>=3.1"
+
+bench: build bench-venv ## simulator benchmark against NumPy and MuJoCo (prints figures)
+	cargo run --release -p hopper_core --example integrator_study
+	$(PY) benchmarks/bench_simulator.py
+
+clean: ## remove build outputs and the venv
+	rm -rf target $(VENV)
+
+.PHONY: help venv build demo test-rust test-python lint test bench-venv bench clean
