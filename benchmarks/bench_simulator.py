@@ -23,9 +23,9 @@ import os
 import time
 
 import numpy as np
+from numpy_peer import NumpyHopper
 
 import hopper_env
-from numpy_peer import NumpyHopper
 
 DT = hopper_env.DEFAULT_DT
 
@@ -120,9 +120,14 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     args = ap.parse_args()
 
-    print(f"hopper_env {hopper_env.__version__}, physics step {DT * 1e3:.3f} ms (RK4), "
-          f"{os.cpu_count()} CPUs")
-    print(f"NumPy peer agrees with Rust to {check_numpy_matches_rust():.1e} (max |state diff|, 0.25 s)")
+    print(
+        f"hopper_env {hopper_env.__version__}, physics step {DT * 1e3:.3f} ms (RK4), "
+        f"{os.cpu_count()} CPUs"
+    )
+    print(
+        f"NumPy peer agrees with Rust to {check_numpy_matches_rust():.1e} "
+        "(max |state diff|, 0.25 s)"
+    )
     mj = bench_mujoco(args.min_time)
     if mj is None:
         print("MuJoCo not installed (make bench installs it): MuJoCo column skipped")
@@ -130,11 +135,15 @@ def main() -> None:
     else:
         per_step, mj_dt = mj
         mj_rate = mj_dt / per_step
-        print(f"MuJoCo Hopper-v5 (mj_step, 1 thread): {1 / per_step:,.0f} steps/s x "
-              f"{mj_dt * 1e3:g} ms = {mj_rate:,.0f} simulated s per wall s")
+        print(
+            f"MuJoCo Hopper-v5 (mj_step, 1 thread): {1 / per_step:,.0f} steps/s x "
+            f"{mj_dt * 1e3:g} ms = {mj_rate:,.0f} simulated s per wall s"
+        )
     print()
-    head = (f"{'N':>5} {'threads':>7} {'sim-s/s':>12} {'substeps/s':>14} "
-            f"{'numpy sim-s/s':>14} {'x numpy':>8} {'x mujoco':>9}")
+    head = (
+        f"{'N':>5} {'threads':>7} {'sim-s/s':>12} {'substeps/s':>14} "
+        f"{'numpy sim-s/s':>14} {'x numpy':>8} {'x mujoco':>9}"
+    )
     print(head)
     print("-" * len(head))
     for n in args.sizes:
@@ -145,8 +154,10 @@ def main() -> None:
         for threads in (1, 2):
             per_call = bench_rust(n, threads, sim_time, args.min_time)
             rate = n * sim_time / per_call
-            print(f"{n:>5} {threads:>7} {rate:>12,.0f} {rate / DT:>14,.0f} "
-                  f"{np_rate:>14,.1f} {rate / np_rate:>8.1f} {rate / mj_rate:>9.2f}")
+            print(
+                f"{n:>5} {threads:>7} {rate:>12,.0f} {rate / DT:>14,.0f} "
+                f"{np_rate:>14,.1f} {rate / np_rate:>8.1f} {rate / mj_rate:>9.2f}"
+            )
 
 
 if __name__ == "__main__":
