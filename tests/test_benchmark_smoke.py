@@ -1,0 +1,27 @@
+"""The benchmark script runs end to end with a tiny budget and its NumPy peer agrees with Rust."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_bench_simulator_smoke() -> None:
+    out = subprocess.run(
+        [sys.executable, "benchmarks/bench_simulator.py", "--min-time", "0.01", "--sizes", "1", "8"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    ).stdout
+    match = re.search(r"agrees with Rust to (\S+)", out)
+    assert match is not None, out
+    assert float(match.group(1)) < 1e-10, out
+    rows = [line.split() for line in out.splitlines() if re.match(r"\s+\d+\s+[12]\s", line)]
+    assert [(r[0], r[1]) for r in rows] == [("1", "1"), ("1", "2"), ("8", "1"), ("8", "2")], out
+    assert all(float(r[2].replace(",", "")) > 0 for r in rows)
