@@ -12,7 +12,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_bench_simulator_smoke() -> None:
     out = subprocess.run(
-        [sys.executable, "benchmarks/bench_simulator.py", "--min-time", "0.01", "--sizes", "1", "8"],
+        [sys.executable, "benchmarks/bench_simulator.py", "--min-time", "0.01"]
+        + ["--sizes", "1", "8"],
         cwd=ROOT,
         capture_output=True,
         text=True,
