@@ -11,9 +11,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_bench_simulator_smoke() -> None:
+    args = ["--min-time", "0.01", "--sizes", "1", "8"]
     out = subprocess.run(
-        [sys.executable, "benchmarks/bench_simulator.py", "--min-time", "0.01"]
-        + ["--sizes", "1", "8"],
+        [sys.executable, "benchmarks/bench_simulator.py", *args],
         cwd=ROOT,
         capture_output=True,
         text=True,
