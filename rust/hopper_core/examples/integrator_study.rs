@@ -14,7 +14,7 @@
 use std::f64::consts::FRAC_PI_2;
 use std::time::Instant;
 
-use hopper_core::balance::{balanced_q1, BalanceGains};
+use hopper_core::controller::balance::{balanced_q1, BalanceGains};
 use hopper_core::integrator::{rk4_step, step};
 use hopper_core::state::{at_rest, State};
 use hopper_core::{Model, Real};

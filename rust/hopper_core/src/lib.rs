@@ -8,9 +8,9 @@
 //!
 //! No Python here: the bindings live in `hopper_py`.
 
-pub mod balance;
 pub mod batch;
 pub mod contact;
+pub mod controller;
 pub mod dynamics;
 pub mod error;
 pub mod integrator;

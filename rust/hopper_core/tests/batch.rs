@@ -1,7 +1,7 @@
 //! Batch contracts: a batch equals single systems bit for bit whatever the thread
 //! count, bad input advances nothing, and a diverging system is isolated.
 
-use hopper_core::balance::BalanceGains;
+use hopper_core::controller::balance::BalanceGains;
 use hopper_core::state::{self, at_rest, State};
 use hopper_core::{Batch, Divergence, Error, Model, Params, Real, SimConfig, System};
 
@@ -12,7 +12,8 @@ fn starts(n: usize) -> (Vec<Model>, Vec<State>) {
     for i in 0..n {
         let f = i as Real / n as Real;
         let q2 = -1.5 * f;
-        let q1 = hopper_core::balance::balanced_q1(&Model::default(), q2) + 0.05 * (7.0 * f).sin();
+        let q1 =
+            hopper_core::controller::balance::balanced_q1(&Model::default(), q2) + 0.05 * (7.0 * f).sin();
         let mut s = at_rest(0.0, 0.2 * f - 6.9e-4, q1, q2);
         s[state::VX] = 0.5 * (13.0 * f).cos();
         s[state::W1] = (5.0 * f).sin();

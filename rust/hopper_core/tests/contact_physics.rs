@@ -3,7 +3,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use hopper_core::balance::{balanced_q1, BalanceGains};
+use hopper_core::controller::balance::{balanced_q1, BalanceGains};
 use hopper_core::dynamics::{angular_momentum_com, com_position, com_velocity, energy, kinetic_energy};
 use hopper_core::state::{self, at_rest, State};
 use hopper_core::{Model, Params, Real, SimConfig, System};

@@ -3,7 +3,7 @@
 //! A thin layer: it converts and validates arrays once, releases the GIL around
 //! the stepping loop and calls into the core. No physics here.
 
-use hopper_core::balance::BalanceGains;
+use hopper_core::controller::balance::BalanceGains;
 use hopper_core::dynamics;
 use hopper_core::state::{self, State, DIM};
 use hopper_core::{Batch, Divergence, Error, Model, Params, Real, SimConfig};
@@ -508,7 +508,7 @@ fn balance_gains<'py>(
 #[pyo3(signature = (q2, params=None))]
 fn balanced_q1(q2: Real, params: Option<PyParams>) -> PyResult<Real> {
     let model = Model::new(params.map_or_else(Params::default, |p| p.inner)).map_err(to_py_err)?;
-    Ok(hopper_core::balance::balanced_q1(&model, q2))
+    Ok(hopper_core::controller::balance::balanced_q1(&model, q2))
 }
 
 #[pymodule]

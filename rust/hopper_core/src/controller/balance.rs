@@ -40,6 +40,20 @@ impl BalanceGains {
     /// Gains for `(q1d, q2d)`; rejects configurations that are not balanced, that
     /// violate eq (16) (`sin q1d > 0`, `sin(q1d + q2d) > 0`), or have `K = 0`.
     pub fn new(m: &Model, q1d: Real, q2d: Real) -> Result<BalanceGains> {
+        BalanceGains::with_spread(m, q1d, q2d, 1.0)
+    }
+
+    /// Gains that place two poles at `−p/spread` and two at `−p·spread` (eq 14's
+    /// constant term fixes the product of the poles to `b/a = p⁴`, so spreading them is
+    /// the one freedom left). `spread = 1` is the paper's optimum of eq (17); a
+    /// larger spread gives a gentler, slower-settling motion.
+    pub fn with_spread(m: &Model, q1d: Real, q2d: Real, spread: Real) -> Result<BalanceGains> {
+        if !(spread.is_finite() && spread >= 1.0) {
+            return Err(Error::InvalidConfig {
+                name: "pole spread",
+                reason: format!("must be finite and >= 1, got {spread}"),
+            });
+        }
         let bad = |reason: String| Err(Error::InvalidConfig { name: "balanced configuration", reason });
         if !(q1d.is_finite() && q2d.is_finite()) {
             return bad(format!("(q1d, q2d) = ({q1d}, {q2d}) is not finite"));
@@ -68,9 +82,15 @@ impl BalanceGains {
             return bad(format!("(q1d, q2d) = ({q1d}, {q2d}) has K = 0 (eq 17): not controllable"));
         }
         let p = (b / a).powf(0.25);
-        let kp = 4.0 * p.powi(3) * a / (g * k);
-        let kd = (6.0 * p * p * a - alpha) / (g * k);
-        let kdd = 4.0 * p * a / (g * k);
+        // Match eq (14) to a (λ + p1)²(λ + p2)²: e1, e2, e3 are its elementary
+        // symmetric coefficients; with p1 = p2 = p this is eq (17).
+        let (p1, p2) = (p / spread, p * spread);
+        let e1 = 2.0 * (p1 + p2);
+        let e2 = p1 * p1 + p2 * p2 + 4.0 * p1 * p2;
+        let e3 = 2.0 * p1 * p2 * (p1 + p2);
+        let kp = e3 * a / (g * k);
+        let kd = (e2 * a - alpha) / (g * k);
+        let kdd = e1 * a / (g * k);
         Ok(BalanceGains {
             q1d,
             q2d,

@@ -1,0 +1,287 @@
+//! Hop planner: given a hop length, choose the launch state and the flight
+//! parameters by search on the model, and cache the result.
+//!
+//! A launch state is parameterised by the CoM velocity it gives at lift-off,
+//! `(vx, vy)`, in a fixed launch configuration (the paper's `(q1, q2) = (2, −1.5)`
+//! by default): the joint rates follow from the CoM Jacobian. The horizontal CoM
+//! travel of the flight, and hence where the CoM is relative to the foot at
+//! touchdown, is what decides whether a landing can be rebalanced (MODEL.md §5:
+//! only a narrow band of touchdown X works), so this is the space to search.
+//!
+//! For each candidate the whole hop is simulated on the full contact model with
+//! the controller running as a policy; `TH` is made self-consistent with the
+//! simulated flight, and the commanded `LH` is offset to cancel the slip after
+//! landing. Candidates are scored by success, then by hop error, landing slip and
+//! rebalance time.
+
+use std::collections::HashMap;
+use std::f64::consts::FRAC_PI_2;
+use std::sync::{Arc, Mutex};
+
+use rayon::prelude::*;
+
+use crate::controller::balance::BalanceGains;
+use crate::controller::evaluate::{run_hop, HopMetrics, RunConfig};
+use crate::controller::hop::HopPlan;
+use crate::controller::launch::{launch_reference, LaunchSpec};
+use crate::controller::stance::StanceState;
+use crate::dynamics::Trig;
+use crate::error::{Error, Result};
+use crate::math::{Mat2, Real, Vec2};
+use crate::params::Model;
+use crate::state::{self, State};
+
+/// Joint rates that give CoM velocity `v` (relative to a still foot) in configuration `(q1, q2)`.
+pub fn joint_rates_for_com_velocity(m: &Model, q1: Real, q2: Real, v: Vec2) -> Option<Vec2> {
+    let t = Trig::new(q1, q2);
+    let j = Mat2::new(-(m.c4 * t.s1 + m.c5 * t.s12), -m.c5 * t.s12, m.c4 * t.k1 + m.c5 * t.k12, m.c5 * t.k12)
+        / m.c;
+    j.try_inverse().map(|ji| ji * v)
+}
+
+/// What is asked of a hop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HopRequest {
+    /// Hop length: foot displacement from its start to where it settles [m].
+    pub length: Real,
+    /// Knee angle of the balanced configuration the hop starts from [rad].
+    pub start_q2: Real,
+    /// Knee angle of the balanced configuration to land in [rad].
+    pub landing_q2: Real,
+}
+
+impl HopRequest {
+    /// A hop from upright to upright.
+    pub fn upright(length: Real) -> HopRequest {
+        HopRequest { length, start_q2: 0.0, landing_q2: 0.0 }
+    }
+}
+
+/// Settings of the search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerConfig {
+    /// How the controller runs (control rate, torque limit, physics step).
+    pub run: RunConfig,
+    /// Launch configurations `(q1, q2)` searched. Short hops need the CoM further
+    /// back at lift-off than the paper's `(2, −1.5)` puts it.
+    pub launch_qs: Vec<(Real, Real)>,
+    /// Search box for the lift-off CoM velocity `(vx, vy)` [m/s].
+    pub vx_range: (Real, Real),
+    pub vy_range: (Real, Real),
+    /// Grid points per axis of the coarse search.
+    pub grid: usize,
+    /// Iterations of the local refinement.
+    pub refine: usize,
+    /// Friction coefficient the landing torque is limited to (traction control).
+    pub landing_traction: Option<Real>,
+    /// Pole spreads tried, in order, for the backward run of the launch reference.
+    pub spreads: [Real; 3],
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            run: RunConfig::default(),
+            launch_qs: vec![(2.0, -1.5), (2.0, -1.2), (2.1, -1.5), (2.2, -1.5), (2.3, -1.8)],
+            vx_range: (0.4, 2.0),
+            vy_range: (1.0, 2.6),
+            grid: 9,
+            refine: 24,
+            landing_traction: None,
+            spreads: [2.0, 1.5, 1.0],
+        }
+    }
+}
+
+/// A planned hop and what the planner's own simulation of it measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedHop {
+    pub request: HopRequest,
+    pub plan: HopPlan,
+    /// Launch state `η_d` the reference was built for.
+    pub launch_state: StanceState,
+    /// The launch configuration and lift-off CoM velocity the launch state was chosen for.
+    pub launch_q: (Real, Real),
+    pub com_velocity: (Real, Real),
+    /// The planner's simulation of the final plan (nominal model).
+    pub predicted: HopMetrics,
+}
+
+/// The start state of a hop: at rest, balanced, on the ground at its static penetration.
+pub fn rest_state(m: &Model, q2: Real) -> State {
+    let z = (m.c * m.params.g / m.params.kn).powf(2.0 / 3.0);
+    state::at_rest(0.0, -z, crate::controller::balance::balanced_q1(m, q2), q2)
+}
+
+/// Score of a simulated hop: below 100 it landed and rebalanced (lower is better).
+fn score(h: &HopMetrics, request: &HopRequest) -> Real {
+    if h.success() {
+        (h.hop_length() - request.length).abs() / 0.03
+            + h.slip_landing / 0.03
+            + 0.1 * h.rebalance_time.unwrap_or(10.0)
+    } else {
+        // Guide the search towards landings with the CoM behind the foot (MODEL.md §5).
+        100.0 + (h.touchdown_x + 0.12).abs() * 10.0 + (h.hop_length() - request.length).abs()
+    }
+}
+
+/// Plans hops for one model and caches them by request.
+pub struct HopPlanner {
+    model: Model,
+    config: PlannerConfig,
+    cache: Mutex<HashMap<[u64; 3], Arc<PlannedHop>>>,
+}
+
+impl HopPlanner {
+    pub fn new(model: Model, config: PlannerConfig) -> HopPlanner {
+        HopPlanner { model, config, cache: Mutex::new(HashMap::new()) }
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// The plan for `request`, from the cache or by search.
+    pub fn plan(&self, request: HopRequest) -> Result<Arc<PlannedHop>> {
+        let key = [request.length.to_bits(), request.start_q2.to_bits(), request.landing_q2.to_bits()];
+        if let Some(p) = self.cache.lock().expect("planner cache").get(&key) {
+            return Ok(p.clone());
+        }
+        let planned = Arc::new(self.search(request)?);
+        self.cache.lock().expect("planner cache").insert(key, planned.clone());
+        Ok(planned)
+    }
+
+    /// Builds the plan for the lift-off CoM velocity `v`, with `TH` and the commanded
+    /// `LH` made consistent with the simulation. `None` if no launch reference exists.
+    pub fn evaluate(
+        &self,
+        request: &HopRequest,
+        launch_q: (Real, Real),
+        v: (Real, Real),
+        corrections: usize,
+    ) -> Option<PlannedHop> {
+        let m = &self.model;
+        let cfg = &self.config;
+        let start = BalanceGains::for_knee_angle(m, request.start_q2).ok()?;
+        let landing = BalanceGains::for_knee_angle(m, request.landing_q2).ok()?;
+        let (q1, q2) = launch_q;
+        let w = joint_rates_for_com_velocity(m, q1, q2, Vec2::new(v.0, v.1))?;
+        let eta_d = StanceState::new(q1, q2, w[0], w[1]);
+        // The gentlest reference that exists (see `launch`): slow launch states fold the
+        // knee too far under strongly spread poles.
+        let reference = Arc::new(cfg.spreads.iter().find_map(|&spread| {
+            let spec = LaunchSpec { eta_d, spread, settle: 1e-3, ..LaunchSpec::paper() };
+            launch_reference(m, &start, &spec).ok()
+        })?);
+        let up = BalanceGains::new(m, FRAC_PI_2, 0.0).ok()?;
+        let mut plan = HopPlan {
+            start,
+            launch: reference,
+            flight_gains: up,
+            path_length: request.length,
+            flight_duration: 0.8 * 2.0 * v.1 / m.params.g,
+            landing,
+            landing_traction: cfg.landing_traction,
+        };
+        let s0 = rest_state(m, request.start_q2);
+        let mut h = run_hop(m, m, &plan, &s0, &cfg.run);
+        for _ in 0..corrections {
+            if h.touchdown.is_none() {
+                break;
+            }
+            plan.flight_duration = h.flight_time.max(0.05);
+            if h.success() {
+                plan.path_length += request.length - h.hop_length();
+            }
+            h = run_hop(m, m, &plan, &s0, &cfg.run);
+        }
+        Some(PlannedHop {
+            request: *request,
+            plan,
+            launch_state: eta_d,
+            launch_q,
+            com_velocity: v,
+            predicted: h,
+        })
+    }
+
+    fn search(&self, request: HopRequest) -> Result<PlannedHop> {
+        let cfg = &self.config;
+        let n = cfg.grid.max(2);
+        let lerp = |(a, b): (Real, Real), i: usize| a + (b - a) * i as Real / (n - 1) as Real;
+        let candidates: Vec<((Real, Real), (Real, Real))> = cfg
+            .launch_qs
+            .iter()
+            .flat_map(|&q| {
+                (0..n * n).map(move |k| (q, (lerp(cfg.vx_range, k / n), lerp(cfg.vy_range, k % n))))
+            })
+            .collect();
+        // Coarse search in parallel; the minimum is taken in candidate order, so the
+        // result does not depend on the thread count.
+        let scored: Vec<Option<(Real, PlannedHop)>> = candidates
+            .par_iter()
+            .map(|&(q, v)| self.evaluate(&request, q, v, 1).map(|p| (score(&p.predicted, &request), p)))
+            .collect();
+        let mut best: Option<(Real, PlannedHop)> = None;
+        for c in scored.into_iter().flatten() {
+            if best.as_ref().is_none_or(|(b, _)| c.0 < *b) {
+                best = Some(c);
+            }
+        }
+        let Some((mut best_score, mut best_plan)) = best else {
+            return Err(Error::InvalidConfig {
+                name: "hop length",
+                reason: format!("no launch state in the search box reaches {} m", request.length),
+            });
+        };
+        // Local refinement of the CoM velocity: compass search around the best point.
+        let q = best_plan.launch_q;
+        let mut step = (
+            (cfg.vx_range.1 - cfg.vx_range.0) / (n - 1) as Real / 2.0,
+            (cfg.vy_range.1 - cfg.vy_range.0) / (n - 1) as Real / 2.0,
+        );
+        for _ in 0..cfg.refine {
+            let v = best_plan.com_velocity;
+            let moves = [(step.0, 0.0), (-step.0, 0.0), (0.0, step.1), (0.0, -step.1)];
+            let tried: Vec<Option<(Real, PlannedHop)>> = moves
+                .par_iter()
+                .map(|d| {
+                    self.evaluate(&request, q, (v.0 + d.0, v.1 + d.1), 1)
+                        .map(|p| (score(&p.predicted, &request), p))
+                })
+                .collect();
+            let mut improved = false;
+            for (sc, p) in tried.into_iter().flatten() {
+                if sc < best_score {
+                    best_score = sc;
+                    best_plan = p;
+                    improved = true;
+                }
+            }
+            if !improved {
+                step = (step.0 * 0.5, step.1 * 0.5);
+            }
+        }
+        // Final: make TH and the commanded LH consistent with the simulation; keep the
+        // searched plan if the extra corrections do not help.
+        let finished = self
+            .evaluate(&request, q, best_plan.com_velocity, 3)
+            .filter(|p| score(&p.predicted, &request) <= best_score)
+            .unwrap_or(best_plan);
+        if !finished.predicted.success() {
+            return Err(Error::InvalidConfig {
+                name: "hop length",
+                reason: format!(
+                    "no launch state found that lands a {} m hop and rebalances (best touchdown X = {:.3} m)",
+                    request.length, finished.predicted.touchdown_x
+                ),
+            });
+        }
+        Ok(finished)
+    }
+}

@@ -1,0 +1,80 @@
+//! Trajectory tracking, eq (18): `τ = τ_ff − kv (Ẋ − Ẋd) − kx (X − Xd) + kp (L − Ld)`,
+//! with the gains of a balanced configuration (eq 17), and sampled references.
+//!
+//! `τ_ff` is the reference's own torque. The paper's eq (18) has none; without it
+//! the law does not follow a time-reversed launch reference (MODEL.md §5: it ends
+//! near q2 = −2.7 instead of −1.5), because the reference is far from the balanced
+//! configuration whose gains are used. With it, the feedback only corrects errors.
+
+use crate::controller::balance::BalanceGains;
+use crate::controller::stance::StanceState;
+use crate::dynamics::{angular_momentum, com_offset, com_offset_rate};
+use crate::math::Real;
+use crate::params::Model;
+use crate::state::State;
+
+/// One sample of a reference: the desired `X`, `Ẋ`, `L`, the feed-forward torque,
+/// and the stance state it comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefPoint {
+    pub x: Real,
+    pub x_dot: Real,
+    pub l: Real,
+    pub tau: Real,
+    pub eta: StanceState,
+}
+
+/// A reference sampled every `dt` seconds from `t = 0`; linear interpolation between samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    pub dt: Real,
+    pub points: Vec<RefPoint>,
+}
+
+impl Reference {
+    /// Time of the last sample [s].
+    pub fn duration(&self) -> Real {
+        (self.points.len() - 1) as Real * self.dt
+    }
+
+    /// The reference at time `t`, clamped to `[0, duration]`.
+    pub fn at(&self, t: Real) -> RefPoint {
+        let last = self.points.len() - 1;
+        let f = (t / self.dt).clamp(0.0, last as Real);
+        let i = (f.floor() as usize).min(last.saturating_sub(1));
+        if last == 0 {
+            return self.points[0];
+        }
+        let w = f - i as Real;
+        let (a, b) = (&self.points[i], &self.points[i + 1]);
+        let lerp = |p: Real, q: Real| p + w * (q - p);
+        RefPoint {
+            x: lerp(a.x, b.x),
+            x_dot: lerp(a.x_dot, b.x_dot),
+            l: lerp(a.l, b.l),
+            tau: lerp(a.tau, b.tau),
+            eta: a.eta + (b.eta - a.eta) * w,
+        }
+    }
+}
+
+/// Eq (18) plus feed-forward, with `X`, `Ẋ`, `L` measured from the foot.
+pub fn tracking_torque(m: &Model, gains: &BalanceGains, s: &State, r: &RefPoint) -> Real {
+    let x = com_offset(m, s)[0];
+    let x_dot = com_offset_rate(m, s)[0];
+    let l = angular_momentum(m, s);
+    r.tau - gains.kv * (x_dot - r.x_dot) - gains.kx * (x - r.x) + gains.kp * (l - r.l)
+}
+
+/// The paper's sine reference `Xd = ρ sin ωt` about a balanced configuration, with
+/// `Ld = −c g ∫ Xd dt` (eq 18's stance relation) and the holding torque as feed-forward.
+pub fn sine_point(m: &Model, gains: &BalanceGains, rho: Real, omega: Real, t: Real) -> RefPoint {
+    let (s, c) = (omega * t).sin_cos();
+    RefPoint {
+        x: rho * s,
+        x_dot: rho * omega * c,
+        l: -m.c * m.params.g * rho * (1.0 - c) / omega,
+        tau: gains.tau_d,
+        eta: StanceState::new(gains.q1d, gains.q2d, 0.0, 0.0),
+    }
+}
