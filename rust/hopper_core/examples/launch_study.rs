@@ -1,75 +1,55 @@
-//! Launch to the paper's η_d on the full contact model: plain reference vs a
-//! reference whose target is corrected by shooting on the full model.
+//! Launch to the paper's η_d = (2, −1.5, −4.4, 7.5) on the full contact model, at
+//! 1 kHz control: the plain time-reversed reference (the paper's), the gentle one
+//! (spread poles in the backward run), and the gentle one with its target corrected
+//! by shooting on the full model.
+//!
 //! Run: `cargo run --release -p hopper_core --example launch_study`
 
 use std::f64::consts::FRAC_PI_2;
+use std::sync::Arc;
 
 use hopper_core::controller::balance::BalanceGains;
-use hopper_core::controller::launch::{launch_reference, LaunchSpec};
-use hopper_core::controller::stance::StanceState;
-use hopper_core::controller::tracking::{tracking_torque, Reference};
-use hopper_core::math::Mat4;
-use hopper_core::state::{self, at_rest};
-use hopper_core::{Model, Real, SimConfig, System};
-
-fn forward(m: &Model, up: &BalanceGains, r: &Reference) -> (StanceState, Real, Real) {
-    let z = (m.c * m.params.g / m.params.kn).powf(2.0 / 3.0);
-    let mut sys = System::new(*m);
-    sys.set_state(&at_rest(0.0, -z, FRAC_PI_2, 0.0), 0).unwrap();
-    let cfg = SimConfig::default();
-    let control = 1e-3;
-    let n = (r.duration() / control).round() as usize;
-    let (mut slip_fwd, mut slip_back) = (0.0, 0.0);
-    for k in 0..n {
-        let rp = r.at(k as Real * control);
-        let tau = tracking_torque(m, up, sys.state(), &rp);
-        let x0 = sys.state()[state::X];
-        sys.advance(&cfg, tau, 4);
-        let dx = sys.state()[state::X] - x0;
-        if sys.contact().slipping {
-            if dx > 0.0 {
-                slip_fwd += dx
-            } else {
-                slip_back -= dx
-            }
-        }
-    }
-    let s = sys.state();
-    (StanceState::new(s[2], s[3], s[6], s[7]), slip_fwd, slip_back)
-}
+use hopper_core::controller::evaluate::{run_launch, LaunchMetrics, RunConfig};
+use hopper_core::controller::hop::HopPlan;
+use hopper_core::controller::launch::{corrected_reference, launch_reference, LaunchSpec};
+use hopper_core::controller::planner::rest_state;
+use hopper_core::controller::tracking::Reference;
+use hopper_core::Model;
 
 fn main() {
     let m = Model::default();
     let up = BalanceGains::new(&m, FRAC_PI_2, 0.0).unwrap();
-    let want = StanceState::new(2.0, -1.5, -4.4, 7.5);
-    let scale = StanceState::new(0.05, 0.15, 0.5, 1.0);
-    let spread: Real = std::env::args().nth(1).map(|a| a.parse().unwrap()).unwrap_or(2.0);
-    let settle: Real = std::env::args().nth(2).map(|a| a.parse().unwrap()).unwrap_or(1e-4);
-    let run = |target: StanceState| {
-        let spec = LaunchSpec { eta_d: target, spread, settle, ..LaunchSpec::paper() };
-        let r = launch_reference(&m, &up, &spec).unwrap();
-        let (end, f, b) = forward(&m, &up, &r);
-        (end, f, b, r.duration())
+    let start = rest_state(&m, 0.0);
+    let cfg = RunConfig::default();
+    let launch = |r: &Reference| -> LaunchMetrics {
+        let plan = HopPlan {
+            start: up,
+            launch: Arc::new(r.clone()),
+            flight_gains: up,
+            path_length: 0.5,
+            flight_duration: 0.28,
+            landing: up,
+            landing_traction: None,
+        };
+        run_launch(&m, &m, &plan, &start, &cfg)
     };
-    let mut target = want;
-    for it in 0..5 {
-        let (end, f, b, t) = run(target);
-        let err = end - want;
+    let paper = LaunchSpec::paper();
+    let want = paper.eta_d;
+    let report = |name: &str, r: &Reference| {
+        let l = launch(r);
+        let e = l.end - want;
         println!(
-            "it {it}: target ({:.3},{:.3},{:.3},{:.3}) T {t:.3} end ({:.4},{:.4},{:.4},{:.4}) err/tol {:.3} slip fwd {:.1} back {:.1} mm",
-            target[0], target[1], target[2], target[3], end[0], end[1], end[2], end[3],
-            err.component_div(&scale).amax(), f * 1e3, b * 1e3
+            "{name:<28} T {:.3} s  end ({:.5}, {:.5}, {:.5}, {:.5})  |err| ({:.5}, {:.5}, {:.5}, {:.5})  min Fy {:6.1} N  max|Fx/Fy| {:.2}  slip fwd {:.1} mm back {:.1} mm  peak tau {:.0} N m",
+            r.duration(), l.end[0], l.end[1], l.end[2], l.end[3], e[0].abs(), e[1].abs(), e[2].abs(), e[3].abs(),
+            l.min_fy, l.max_friction_ratio, l.slip_forward * 1e3, l.slip_backward * 1e3, l.peak_tau
         );
-        // Finite-difference Jacobian of end state w.r.t. target.
-        let mut j = Mat4::zeros();
-        for c in 0..4 {
-            let mut tp = target;
-            let h = 1e-3 * scale[c];
-            tp[c] += h;
-            let (e2, _, _, _) = run(tp);
-            j.set_column(c, &((e2 - end) / h));
-        }
-        let step = j.lu().solve(&(-err)).unwrap();
-        target += step;
-    }
+    };
+    println!("target eta_d = (2, -1.5, -4.4, 7.5); paper reached (2.0586, -1.4918, -4.3584, 7.499)");
+    report(
+        "plain (paper's reference)",
+        &launch_reference(&m, &up, &LaunchSpec { spread: 1.0, settle: 1e-6, ..paper }).unwrap(),
+    );
+    report("gentle (spread 2)", &launch_reference(&m, &up, &paper).unwrap());
+    let (r, _) = corrected_reference(&m, &up, &paper, 8, |r| launch(r).end).unwrap();
+    report("gentle + shooting", &r);
 }

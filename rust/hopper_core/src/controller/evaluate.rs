@@ -80,34 +80,151 @@ impl HopMetrics {
     }
 }
 
+/// What the launch alone did: the joint state when the reference ends, and the ground
+/// forces and slip on the way.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LaunchMetrics {
+    pub end: StanceState,
+    pub min_fy: Real,
+    pub max_friction_ratio: Real,
+    pub slip_forward: Real,
+    pub slip_backward: Real,
+    pub peak_tau: Real,
+    pub fell: bool,
+}
+
+/// Runs only the launch of `plan` (the balance-to-launch-state part) on the true model.
+pub fn run_launch(
+    ctrl: &Model,
+    truth: &Model,
+    plan: &HopPlan,
+    start: &State,
+    cfg: &RunConfig,
+) -> LaunchMetrics {
+    let mut sys = System::new(*truth);
+    sys.set_state(start, 0).expect("finite start");
+    let substeps = (cfg.control_period / cfg.sim.dt).round().max(1.0) as usize;
+    let mut runner = PlanRunner {
+        model: ctrl,
+        plan,
+        state: HopState::default(),
+        control_period: cfg.control_period,
+        torque_limit: cfg.torque_limit,
+    };
+    let mut out = LaunchMetrics { min_fy: Real::INFINITY, ..LaunchMetrics::default() };
+    loop {
+        let obs = observe(sys.state());
+        let tau = runner.act(&obs, sys.contact().in_contact);
+        if runner.phase() != Phase::Launch {
+            out.end = StanceState::new(obs[state::Q1], obs[state::Q2], obs[state::W1], obs[state::W2]);
+            return out;
+        }
+        out.peak_tau = out.peak_tau.max(tau.abs());
+        for _ in 0..substeps {
+            let x0 = sys.state()[state::X];
+            sys.advance(&cfg.sim, tau, 1);
+            let c = sys.contact();
+            out.min_fy = out.min_fy.min(c.fy);
+            if c.fy > 0.0 {
+                out.max_friction_ratio = out.max_friction_ratio.max(c.fx.abs() / c.fy);
+            }
+            if c.slipping {
+                let dx = sys.state()[state::X] - x0;
+                if dx > 0.0 {
+                    out.slip_forward += dx;
+                } else {
+                    out.slip_backward -= dx;
+                }
+            }
+        }
+        if sys.diverged().is_some() || fallen(truth, sys.state()) {
+            out.fell = true;
+            return out;
+        }
+    }
+}
+
+/// What the controller sees of a state: everything but the ground deformation `u`.
+pub fn observe(s: &State) -> State {
+    let mut o = *s;
+    o[state::U] = 0.0;
+    o
+}
+
 /// Any point other than the foot below the ground.
 pub fn fallen(m: &Model, s: &State) -> bool {
     knee(m, s)[1] < 0.0 || head(m, s)[1] < 0.0
 }
 
+/// A controller that can be run through a hop: the planner's own [`HopState`], or
+/// the batched [`AnalyticPolicy`](crate::controller::policy::AnalyticPolicy).
+pub trait HopController {
+    /// Torque for the next control period (already limited), from an observation.
+    fn act(&mut self, obs: &State, contact: bool) -> Real;
+    /// The phase after the last [`act`](Self::act).
+    fn phase(&self) -> Phase;
+}
+
+/// The planner's view of a policy: one [`HopState`] on one plan, torque-limited.
+pub struct PlanRunner<'a> {
+    pub model: &'a Model,
+    pub plan: &'a HopPlan,
+    pub state: HopState,
+    pub control_period: Real,
+    pub torque_limit: Real,
+}
+
+impl HopController for PlanRunner<'_> {
+    fn act(&mut self, obs: &State, contact: bool) -> Real {
+        self.state.act(self.model, self.plan, obs, contact, self.control_period, self.torque_limit)
+    }
+
+    fn phase(&self) -> Phase {
+        self.state.phase
+    }
+}
+
 /// Runs `plan` from `start` (at rest, balanced in the plan's start configuration)
 /// with the controller's model `ctrl` on the true model `truth`.
 pub fn run_hop(ctrl: &Model, truth: &Model, plan: &HopPlan, start: &State, cfg: &RunConfig) -> HopMetrics {
+    let mut runner = PlanRunner {
+        model: ctrl,
+        plan,
+        state: HopState::default(),
+        control_period: cfg.control_period,
+        torque_limit: cfg.torque_limit,
+    };
+    let landing = StanceState::new(plan.landing.q1d, plan.landing.q2d, 0.0, 0.0);
+    run_hop_with(truth, start, cfg, &landing, plan.launch.duration() + 2.0, &mut runner)
+}
+
+/// Runs any [`HopController`] through a hop on the true model and measures it.
+/// `landing` is the balanced state to rebalance to; the run gives up if no
+/// touchdown happened by `t_give_up`.
+pub fn run_hop_with(
+    truth: &Model,
+    start: &State,
+    cfg: &RunConfig,
+    landing: &StanceState,
+    t_give_up: Real,
+    ctrl: &mut impl HopController,
+) -> HopMetrics {
     let mut sys = System::new(*truth);
     sys.set_state(start, 0).expect("finite start");
     let substeps = (cfg.control_period / cfg.sim.dt).round().max(1.0) as usize;
-    let mut hs = HopState::default();
-    hs.begin(sys.state());
     let mut out = HopMetrics { x_start: start[state::X], ..HopMetrics::default() };
-    let target = StanceState::new(plan.landing.q1d, plan.landing.q2d, 0.0, 0.0);
     let mut t = 0.0;
-    let t_max = plan.launch.duration() + 2.0;
+    let mut launched = false;
     loop {
-        let obs = *sys.state();
-        let contact = sys.contact().in_contact;
-        let prev = hs.phase;
-        let tau = hs
-            .torque(ctrl, plan, &obs, contact, cfg.control_period)
-            .clamp(-cfg.torque_limit, cfg.torque_limit);
-        if prev == Phase::Launch && hs.phase != Phase::Launch {
+        let obs = observe(sys.state());
+        let tau = ctrl.act(&obs, sys.contact().in_contact);
+        let phase = ctrl.phase();
+        if phase == Phase::Launch {
+            launched = true;
+        } else if launched && out.launch_end == StanceState::zeros() {
             out.launch_end = StanceState::new(obs[state::Q1], obs[state::Q2], obs[state::W1], obs[state::W2]);
         }
-        let peak = match hs.phase {
+        let peak = match phase {
             Phase::Launch | Phase::Balance => &mut out.peak_tau_launch,
             Phase::Flight => &mut out.peak_tau_flight,
             Phase::Landing => &mut out.peak_tau_landing,
@@ -125,7 +242,7 @@ pub fn run_hop(ctrl: &Model, truth: &Model, plan: &HopPlan, start: &State, cfg: 
                     out.slip_launch += dx;
                 }
             }
-            if out.liftoff.is_none() && !sys.contact().in_contact && hs.phase == Phase::Flight {
+            if out.liftoff.is_none() && !sys.contact().in_contact && phase == Phase::Flight {
                 out.liftoff = Some(t);
             }
             if out.liftoff.is_some() && out.touchdown.is_none() && sys.contact().in_contact {
@@ -144,14 +261,14 @@ pub fn run_hop(ctrl: &Model, truth: &Model, plan: &HopPlan, start: &State, cfg: 
         }
         if let Some(td) = out.touchdown {
             let e =
-                (StanceState::new(s[state::Q1], s[state::Q2], s[state::W1], s[state::W2]) - target).norm();
+                (StanceState::new(s[state::Q1], s[state::Q2], s[state::W1], s[state::W2]) - landing).norm();
             if out.rebalance_time.is_none() && e < cfg.balanced_tol && sys.contact().in_contact {
                 out.rebalance_time = Some(t - td);
             }
             if out.rebalance_time.is_some() || t - td > cfg.max_after_touchdown {
                 break;
             }
-        } else if t > t_max {
+        } else if t > t_give_up {
             break;
         }
     }

@@ -71,6 +71,28 @@ impl HopState {
         *self = HopState { phase: Phase::Launch, t: 0.0, x_start: obs[state::X], ballistic: None };
     }
 
+    /// What a policy does each control period: start the launch if still balancing,
+    /// compute the torque, and limit it to `±limit` (a non-finite torque becomes 0).
+    pub fn act(
+        &mut self,
+        m: &Model,
+        plan: &HopPlan,
+        obs: &State,
+        contact: bool,
+        period: Real,
+        limit: Real,
+    ) -> Real {
+        if self.phase == Phase::Balance {
+            self.begin(obs);
+        }
+        let tau = self.torque(m, plan, obs, contact, period);
+        if tau.is_finite() {
+            tau.clamp(-limit, limit)
+        } else {
+            0.0
+        }
+    }
+
     /// Torque for the next control period of length `period`, and the phase update.
     pub fn torque(&mut self, m: &Model, plan: &HopPlan, obs: &State, contact: bool, period: Real) -> Real {
         match self.phase {

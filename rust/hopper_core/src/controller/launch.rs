@@ -45,6 +45,9 @@ pub struct LaunchSpec {
     pub settle: Real,
     /// Longest backward run [s].
     pub max_time: Real,
+    /// Run the backward balance for exactly this long instead of until settled [s]
+    /// (a fixed duration makes the reference a smooth function of `eta_d`).
+    pub duration: Option<Real>,
 }
 
 impl LaunchSpec {
@@ -55,8 +58,9 @@ impl LaunchSpec {
             ramp: 0.02,
             spread: 2.0,
             dt: 2.5e-4,
-            settle: 1e-4,
+            settle: 1e-3,
             max_time: 20.0,
+            duration: None,
         }
     }
 }
@@ -69,7 +73,10 @@ pub fn launch_reference(m: &Model, start: &BalanceGains, spec: &LaunchSpec) -> R
     let gentle = BalanceGains::with_spread(m, start.q1d, start.q2d, spec.spread)?;
     let d = spec.eta_d;
     let mut eta = StanceState::new(d[0], d[1], -d[2], -d[3]);
-    let steps_max = (spec.max_time / spec.dt).ceil() as usize;
+    let steps_max = match spec.duration {
+        Some(d) => (d / spec.dt).round() as usize,
+        None => (spec.max_time / spec.dt).ceil() as usize,
+    };
     let mut states = vec![eta];
     let mut torques = Vec::new();
     for k in 0..steps_max {
@@ -91,11 +98,13 @@ pub fn launch_reference(m: &Model, start: &BalanceGains, spec: &LaunchSpec) -> R
                 ),
             });
         }
-        if (eta - target).norm() < spec.settle {
+        if spec.duration.is_none() && (eta - target).norm() < spec.settle {
             break;
         }
     }
-    if (eta - target).norm() >= spec.settle {
+    // A fixed-duration run may end a little short of the settle tolerance.
+    let tol = if spec.duration.is_some() { 10.0 * spec.settle } else { spec.settle };
+    if (eta - target).norm() >= tol {
         return Err(Error::InvalidConfig {
             name: "launch state",
             reason: format!(
@@ -123,4 +132,69 @@ pub fn launch_reference(m: &Model, start: &BalanceGains, spec: &LaunchSpec) -> R
         })
         .collect();
     Ok(Reference { dt: spec.dt, points })
+}
+
+/// Launch-state accuracy scale used to weigh errors: the tolerance
+/// `(0.05 rad, 0.15 rad, 0.5 rad/s, 1.0 rad/s)`.
+pub const LAUNCH_ERROR_SCALE: [Real; 4] = [0.05, 0.15, 0.5, 1.0];
+
+fn scaled_error(e: &StanceState) -> Real {
+    (0..4).map(|i| e[i] / LAUNCH_ERROR_SCALE[i]).fold(0.0, |a: Real, v| a.max(v.abs()))
+}
+
+/// A launch reference whose target is corrected, by Newton iterations on the full
+/// contact model, so that the launch actually *ends* at `spec.eta_d`.
+///
+/// The time-reversed reference is not exactly realisable on the compliant ground
+/// with slip (MODEL.md §5), so tracking it ends short of its own end state; the
+/// shortfall is smooth in the target, so shooting on the target removes it. `run`
+/// maps a reference to the launch end state it produces (a full-model simulation).
+pub fn corrected_reference(
+    m: &Model,
+    start: &BalanceGains,
+    spec: &LaunchSpec,
+    iterations: usize,
+    run: impl Fn(&Reference) -> StanceState,
+) -> Result<(Reference, StanceState)> {
+    let want = spec.eta_d;
+    let first = launch_reference(m, start, spec)?;
+    let fixed = LaunchSpec { duration: Some(first.duration()), ..*spec };
+    let build = |target: StanceState| launch_reference(m, start, &LaunchSpec { eta_d: target, ..fixed });
+    let mut target = want;
+    let mut reference = first;
+    let mut end = run(&reference);
+    for _ in 0..iterations {
+        let err = end - want;
+        if scaled_error(&err) < 1e-3 {
+            break;
+        }
+        let mut jac = crate::math::Mat4::zeros();
+        for c in 0..4 {
+            let h = 2e-2 * LAUNCH_ERROR_SCALE[c];
+            let mut tp = target;
+            tp[c] += h;
+            let Ok(r) = build(tp) else { return Ok((reference, end)) };
+            jac.set_column(c, &((run(&r) - end) / h));
+        }
+        let Some(step) = jac.lu().solve(&(-err)) else { break };
+        // Backtracking: take the largest fraction of the Newton step that helps.
+        let mut accepted = false;
+        for frac in [1.0, 0.5, 0.25, 0.125] {
+            let cand = target + step * frac;
+            if let Ok(r) = build(cand) {
+                let e = run(&r);
+                if scaled_error(&(e - want)) < scaled_error(&err) {
+                    target = cand;
+                    reference = r;
+                    end = e;
+                    accepted = true;
+                    break;
+                }
+            }
+        }
+        if !accepted {
+            break;
+        }
+    }
+    Ok((reference, end))
 }

@@ -8,5 +8,6 @@ pub mod flight;
 pub mod hop;
 pub mod launch;
 pub mod planner;
+pub mod policy;
 pub mod stance;
 pub mod tracking;

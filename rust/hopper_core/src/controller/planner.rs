@@ -175,7 +175,7 @@ impl HopPlanner {
         // The gentlest reference that exists (see `launch`): slow launch states fold the
         // knee too far under strongly spread poles.
         let reference = Arc::new(cfg.spreads.iter().find_map(|&spread| {
-            let spec = LaunchSpec { eta_d, spread, settle: 1e-3, ..LaunchSpec::paper() };
+            let spec = LaunchSpec { eta_d, spread, ..LaunchSpec::paper() };
             launch_reference(m, &start, &spec).ok()
         })?);
         let up = BalanceGains::new(m, FRAC_PI_2, 0.0).ok()?;

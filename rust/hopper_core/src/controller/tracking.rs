@@ -66,14 +66,23 @@ pub fn tracking_torque(m: &Model, gains: &BalanceGains, s: &State, r: &RefPoint)
     r.tau - gains.kv * (x_dot - r.x_dot) - gains.kx * (x - r.x) + gains.kp * (l - r.l)
 }
 
-/// The paper's sine reference `Xd = ρ sin ωt` about a balanced configuration, with
-/// `Ld = −c g ∫ Xd dt` (eq 18's stance relation) and the holding torque as feed-forward.
+/// Amplitude envelope of [`sine_point`]: a smoothstep from 0 to 1 over this time [s].
+pub const SINE_RAMP: Real = 2.0;
+
+/// The paper's sine reference `Xd = ρ sin ωt` about a balanced configuration.
+///
+/// `L_d` follows from `L̇ = −c g X` (eq 10) as `c g ρ cos(ωt) / ω`, the zero-mean
+/// solution (the integral from `L = 0` has a mean of `−c g ρ/ω`, which no balanced
+/// motion can hold). The amplitude ramps in over [`SINE_RAMP`] so that the reference
+/// starts at rest; the holding torque is the feed-forward.
 pub fn sine_point(m: &Model, gains: &BalanceGains, rho: Real, omega: Real, t: Real) -> RefPoint {
+    let r = (t / SINE_RAMP).clamp(0.0, 1.0);
+    let (e, e_dot) = (r * r * (3.0 - 2.0 * r), if r < 1.0 { 6.0 * r * (1.0 - r) / SINE_RAMP } else { 0.0 });
     let (s, c) = (omega * t).sin_cos();
     RefPoint {
-        x: rho * s,
-        x_dot: rho * omega * c,
-        l: -m.c * m.params.g * rho * (1.0 - c) / omega,
+        x: rho * e * s,
+        x_dot: rho * (e_dot * s + e * omega * c),
+        l: m.c * m.params.g * rho * e * c / omega,
         tau: gains.tau_d,
         eta: StanceState::new(gains.q1d, gains.q2d, 0.0, 0.0),
     }

@@ -1,0 +1,227 @@
+//! The analytic controller as a policy for a batch: a discrete control rate with
+//! zero-order hold, an actuator torque limit, and a phase kept per system. It reads
+//! only what sensors give: `(x, y, q1, q2, ẋ, ẏ, q̇1, q̇2)` and a foot contact switch
+//! (not the ground deformation `u`).
+
+use std::sync::Arc;
+
+use crate::controller::balance::BalanceGains;
+use crate::controller::hop::{HopState, Phase};
+use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop};
+use crate::controller::stance::{stance_part, traction_limit};
+use crate::controller::tracking::{sine_point, tracking_torque};
+use crate::error::{Error, Result};
+use crate::math::Real;
+use crate::params::Model;
+use crate::state::State;
+
+/// Number of observed state components: the state without `u`.
+pub const OBS_DIM: usize = 8;
+
+/// What one system's controller is asked to do.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Task {
+    /// Balance in the balanced configuration with knee angle `q2` (eq 13).
+    Balance { q2: Real },
+    /// Hop (planned by the [`HopPlanner`]) and rebalance.
+    Hop(HopRequest),
+    /// Track `X_d = ρ sin ωt` about the balanced configuration with knee angle `q2`
+    /// (eq 18, paper Fig 3).
+    Sine { q2: Real, rho: Real, omega: Real },
+}
+
+/// Settings of the policy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolicyConfig {
+    /// Control period [s]; the torque is held between calls.
+    pub control_period: Real,
+    /// Actuator torque limit [N m].
+    pub torque_limit: Real,
+    /// Friction coefficient the balance torque is limited to (traction control,
+    /// [`traction_limit`]); `None` for the plain eq (13).
+    pub balance_traction: Option<Real>,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        PolicyConfig { control_period: 1e-3, torque_limit: 400.0, balance_traction: None }
+    }
+}
+
+impl PolicyConfig {
+    pub fn validate(&self) -> Result<()> {
+        if !(self.control_period.is_finite() && self.control_period > 0.0) {
+            return Err(Error::InvalidConfig {
+                name: "control_period",
+                reason: format!("must be positive and finite, got {}", self.control_period),
+            });
+        }
+        if !(self.torque_limit.is_finite() && self.torque_limit > 0.0) {
+            return Err(Error::InvalidConfig {
+                name: "torque_limit",
+                reason: format!("must be positive and finite, got {}", self.torque_limit),
+            });
+        }
+        if let Some(mu) = self.balance_traction {
+            if !(mu.is_finite() && mu > 0.0) {
+                return Err(Error::InvalidConfig {
+                    name: "balance_traction",
+                    reason: format!("must be positive and finite, got {mu}"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Mode {
+    Balance(BalanceGains),
+    Hop(Arc<PlannedHop>, HopState),
+    Sine { gains: BalanceGains, rho: Real, omega: Real, t: Real },
+}
+
+/// One controller per system of a batch.
+pub struct AnalyticPolicy {
+    model: Model,
+    config: PolicyConfig,
+    planner: Arc<HopPlanner>,
+    modes: Vec<Mode>,
+}
+
+impl AnalyticPolicy {
+    /// `n` controllers, each balancing upright, using `planner` (and its model) for hops.
+    /// The planner must plan for the same control period and torque limit.
+    pub fn new(n: usize, planner: Arc<HopPlanner>, config: PolicyConfig) -> Result<AnalyticPolicy> {
+        config.validate()?;
+        let run = &planner.config().run;
+        if run.control_period != config.control_period || run.torque_limit != config.torque_limit {
+            return Err(Error::InvalidConfig {
+                name: "planner",
+                reason: format!(
+                    "plans for a control period of {} s and a torque limit of {} N m, the policy runs at {} s and {} N m",
+                    run.control_period, run.torque_limit, config.control_period, config.torque_limit
+                ),
+            });
+        }
+        let model = *planner.model();
+        let up = BalanceGains::for_knee_angle(&model, 0.0)?;
+        Ok(AnalyticPolicy { model, config, planner, modes: vec![Mode::Balance(up); n] })
+    }
+
+    pub fn len(&self) -> usize {
+        self.modes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.modes.is_empty()
+    }
+
+    pub fn config(&self) -> &PolicyConfig {
+        &self.config
+    }
+
+    pub fn planner(&self) -> &Arc<HopPlanner> {
+        &self.planner
+    }
+
+    /// Gives system `i` a new task and resets its phase. A hop is planned here (or
+    /// taken from the planner's cache); the launch starts at the next [`act`](Self::act).
+    pub fn set_task(&mut self, i: usize, task: Task) -> Result<()> {
+        if i >= self.modes.len() {
+            return Err(Error::Index { index: i, len: self.modes.len() });
+        }
+        self.modes[i] = match task {
+            Task::Balance { q2 } => Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?),
+            Task::Hop(req) => Mode::Hop(self.planner.plan(req)?, HopState::default()),
+            Task::Sine { q2, rho, omega } => {
+                if !(rho.is_finite() && omega.is_finite() && omega > 0.0) {
+                    return Err(Error::InvalidConfig {
+                        name: "sine reference",
+                        reason: format!(
+                            "rho must be finite and omega positive, got rho = {rho}, omega = {omega}"
+                        ),
+                    });
+                }
+                Mode::Sine { gains: BalanceGains::for_knee_angle(&self.model, q2)?, rho, omega, t: 0.0 }
+            }
+        };
+        Ok(())
+    }
+
+    /// Resets system `i`'s phase, keeping its task.
+    pub fn reset(&mut self, i: usize) {
+        match &mut self.modes[i] {
+            Mode::Hop(_, hs) => *hs = HopState::default(),
+            Mode::Sine { t, .. } => *t = 0.0,
+            Mode::Balance(_) => {}
+        }
+    }
+
+    /// Current phase of system `i` (`Balance` for a balance task).
+    pub fn phase(&self, i: usize) -> Phase {
+        match &self.modes[i] {
+            Mode::Balance(_) | Mode::Sine { .. } => Phase::Balance,
+            Mode::Hop(_, hs) => hs.phase,
+        }
+    }
+
+    /// The hop plan of system `i`, if its task is a hop.
+    pub fn plan(&self, i: usize) -> Option<&Arc<PlannedHop>> {
+        match &self.modes[i] {
+            Mode::Hop(p, _) => Some(p),
+            Mode::Balance(_) | Mode::Sine { .. } => None,
+        }
+    }
+
+    /// Torque for system `i` from its observation; advances its phase by one control period.
+    pub fn act_one(&mut self, i: usize, obs: &[Real; OBS_DIM], contact: bool) -> Real {
+        let m = &self.model;
+        let mut s = State::zeros();
+        s.fixed_rows_mut::<OBS_DIM>(0).copy_from_slice(obs);
+        let (period, limit) = (self.config.control_period, self.config.torque_limit);
+        let tau = match &mut self.modes[i] {
+            Mode::Balance(g) => {
+                let tau = g.torque(m, &s);
+                match self.config.balance_traction {
+                    Some(mu) if contact => traction_limit(m, &stance_part(&s), tau, mu),
+                    _ => tau,
+                }
+            }
+            Mode::Hop(plan, hs) => return hs.act(m, &plan.plan, &s, contact, period, limit),
+            Mode::Sine { gains, rho, omega, t } => {
+                // Reference at the middle of the hold interval.
+                let r = sine_point(m, gains, *rho, *omega, *t + 0.5 * period);
+                *t += period;
+                tracking_torque(m, gains, &s, &r)
+            }
+        };
+        if tau.is_finite() {
+            tau.clamp(-limit, limit)
+        } else {
+            0.0
+        }
+    }
+
+    /// [`act_one`](Self::act_one) on a full state (its `u` is not read).
+    pub fn act_state(&mut self, i: usize, s: &State, contact: bool) -> Real {
+        let obs: [Real; OBS_DIM] = s.as_slice()[..OBS_DIM].try_into().expect("9-state");
+        self.act_one(i, &obs, contact)
+    }
+
+    /// Torques for the whole batch; `obs` holds `OBS_DIM` values per system.
+    pub fn act(&mut self, obs: &[Real], contact: &[bool], out: &mut [Real]) -> Result<()> {
+        let n = self.modes.len();
+        if obs.len() != n * OBS_DIM {
+            return Err(Error::Shape { what: "observation", expected: n * OBS_DIM, got: obs.len() });
+        }
+        if contact.len() != n || out.len() != n {
+            return Err(Error::Shape { what: "contact", expected: n, got: contact.len().min(out.len()) });
+        }
+        for i in 0..n {
+            let o: &[Real; OBS_DIM] = obs[i * OBS_DIM..(i + 1) * OBS_DIM].try_into().expect("chunk");
+            out[i] = self.act_one(i, o, contact[i]);
+        }
+        Ok(())
+    }
+}

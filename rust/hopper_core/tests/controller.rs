@@ -1,0 +1,291 @@
+//! The paper's controller on the full contact model, run as a policy at the default
+//! control rate (1 kHz, zero-order hold) and physics step: MODEL.md §7's numbers.
+
+use std::f64::consts::FRAC_PI_2;
+use std::sync::{Arc, OnceLock};
+
+use hopper_core::controller::balance::{balanced_q1, BalanceGains};
+use hopper_core::controller::evaluate::{fallen, RunConfig};
+use hopper_core::controller::planner::{rest_state, HopPlanner, HopRequest, PlannerConfig};
+use hopper_core::controller::policy::{AnalyticPolicy, PolicyConfig, Task, OBS_DIM};
+use hopper_core::controller::stance::{self, StanceState};
+use hopper_core::math::{Mat4, Real, Vec4};
+use hopper_core::state::{self, State};
+use hopper_core::{Model, SimConfig, System};
+
+/// One planner shared by the tests, so each hop length is searched once.
+fn planner() -> Arc<HopPlanner> {
+    static P: OnceLock<Arc<HopPlanner>> = OnceLock::new();
+    P.get_or_init(|| Arc::new(HopPlanner::new(Model::default(), PlannerConfig::default()))).clone()
+}
+
+/// Closed loop of the stance model under the balance law, linearised numerically.
+fn closed_loop_jacobian(m: &Model, g: &BalanceGains) -> Mat4 {
+    let f = |eta: &StanceState| {
+        let tau = g.torque(m, &stance::full_state(eta, 0.0, 0.0));
+        stance::derivative(m, eta, tau)
+    };
+    let eta0 = StanceState::new(g.q1d, g.q2d, 0.0, 0.0);
+    let mut a = Mat4::zeros();
+    for c in 0..4 {
+        let h = 1e-6;
+        let mut e = Vec4::zeros();
+        e[c] = h;
+        a.set_column(c, &((f(&(eta0 + e)) - f(&(eta0 - e))) / (2.0 * h)));
+    }
+    a
+}
+
+/// Coefficients of det(λI − A) = λ⁴ + c1 λ³ + c2 λ² + c3 λ + c4 (Faddeev–LeVerrier).
+fn char_poly(a: &Mat4) -> [Real; 4] {
+    let mut m = Mat4::identity();
+    let mut c = [0.0; 4];
+    for k in 1..=4 {
+        let am = a * m;
+        c[k - 1] = -am.trace() / k as Real;
+        m = am + Mat4::identity() * c[k - 1];
+    }
+    c
+}
+
+#[test]
+fn all_four_closed_loop_poles_sit_at_minus_p() {
+    let m = Model::default();
+    for q2 in [0.0, -FRAC_PI_2, -0.7, 0.9] {
+        let g = BalanceGains::for_knee_angle(&m, q2).unwrap();
+        let c = char_poly(&closed_loop_jacobian(&m, &g));
+        let p = g.p;
+        let want = [4.0 * p, 6.0 * p * p, 4.0 * p.powi(3), p.powi(4)];
+        for k in 0..4 {
+            assert!(
+                (c[k] - want[k]).abs() < 1e-5 * want[k],
+                "q2 = {q2}: coefficient {k}: {} vs {}",
+                c[k],
+                want[k]
+            );
+        }
+    }
+}
+
+/// Runs a policy on one system; returns the states every control period, the peak
+/// torque, the slip distance, and whether it fell.
+fn run_policy(policy: &mut AnalyticPolicy, s0: State, secs: Real) -> (Vec<State>, Real, Real, bool) {
+    let m = *policy.planner().model();
+    let mut sys = System::new(m);
+    sys.set_state(&s0, 0).unwrap();
+    let cfg = SimConfig::default();
+    let sub = (policy.config().control_period / cfg.dt).round() as usize;
+    let (mut states, mut peak, mut slip) = (vec![s0], 0.0_f64, 0.0);
+    for _ in 0..(secs / policy.config().control_period).round() as usize {
+        let s = *sys.state();
+        let obs: [Real; OBS_DIM] = s.as_slice()[..OBS_DIM].try_into().unwrap();
+        let tau = policy.act_one(0, &obs, sys.contact().in_contact);
+        peak = peak.max(tau.abs());
+        for _ in 0..sub {
+            let x = sys.state()[state::X];
+            sys.advance(&cfg, tau, 1);
+            if sys.contact().slipping {
+                slip += (sys.state()[state::X] - x).abs();
+            }
+        }
+        if fallen(&m, sys.state()) || sys.diverged().is_some() {
+            return (states, peak, slip, true);
+        }
+        states.push(*sys.state());
+    }
+    (states, peak, slip, false)
+}
+
+fn error_to(s: &State, q2: Real) -> Real {
+    let m = Model::default();
+    (StanceState::new(s[state::Q1], s[state::Q2], s[state::W1], s[state::W2])
+        - StanceState::new(balanced_q1(&m, q2), q2, 0.0, 0.0))
+    .norm()
+}
+
+#[test]
+fn balance_crouched_to_upright_and_back() {
+    for (from, to, max_secs) in [(-FRAC_PI_2, 0.0, 4.0), (0.0, -FRAC_PI_2, 6.0)] {
+        let mut policy = AnalyticPolicy::new(1, planner(), PolicyConfig::default()).unwrap();
+        policy.set_task(0, Task::Balance { q2: to }).unwrap();
+        let (states, peak, slip, fell) = run_policy(&mut policy, rest_state(&Model::default(), from), 7.0);
+        assert!(!fell);
+        let reached =
+            states.iter().position(|s| error_to(s, to) < 1e-3).expect("never balanced") as Real * 1e-3;
+        eprintln!(
+            "{from} -> {to}: ‖err‖ < 1e-3 after {reached:.3} s, peak tau {peak:.1}, slip {:.3} mm",
+            slip * 1e3
+        );
+        assert!(reached < max_secs, "took {reached} s");
+        assert!(
+            states[states.len() - 1000..].iter().all(|s| error_to(s, to) < 1e-3),
+            "did not stay balanced"
+        );
+    }
+}
+
+#[test]
+fn sine_tracking_holds_inside_the_documented_range() {
+    // README "Sine tracking": rho = 0.01 m holds for omega in [0.5, 12] rad/s and
+    // 0.02 m for omega in [1, 3]; 0.04 m does not hold at any omega.
+    for (rho, omega, holds) in [(0.01, 0.5, true), (0.01, 12.0, true), (0.02, 2.0, true), (0.04, 2.0, false)]
+    {
+        let mut policy = AnalyticPolicy::new(1, planner(), PolicyConfig::default()).unwrap();
+        policy.set_task(0, Task::Sine { q2: 0.0, rho, omega }).unwrap();
+        let (states, _, slip, fell) = run_policy(&mut policy, rest_state(&Model::default(), 0.0), 10.0);
+        let m = Model::default();
+        let rms = (states
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                let t = k as Real * 1e-3;
+                let r = hopper_core::controller::tracking::sine_point(
+                    &m,
+                    &BalanceGains::new(&m, FRAC_PI_2, 0.0).unwrap(),
+                    rho,
+                    omega,
+                    t,
+                );
+                (hopper_core::dynamics::com_offset(&m, s)[0] - r.x).powi(2)
+            })
+            .sum::<Real>()
+            / states.len() as Real)
+            .sqrt();
+        let ok = !fell && slip < 1e-3 && rms < rho;
+        assert_eq!(ok, holds, "rho {rho}, omega {omega}: fell {fell}, slip {slip}, rms {rms}");
+    }
+}
+
+use hopper_core::controller::evaluate::{run_hop_with, run_launch, HopController, HopMetrics};
+use hopper_core::controller::hop::{HopPlan, Phase};
+use hopper_core::controller::launch::{corrected_reference, launch_reference, LaunchSpec};
+
+/// System 0 of a policy, seen as a hop controller.
+struct PolicyRunner<'a>(&'a mut AnalyticPolicy);
+
+impl HopController for PolicyRunner<'_> {
+    fn act(&mut self, obs: &State, contact: bool) -> Real {
+        self.0.act_state(0, obs, contact)
+    }
+    fn phase(&self) -> Phase {
+        self.0.phase(0)
+    }
+}
+
+/// A hop of `request` through the batched policy, measured like the planner measures.
+fn policy_hop(request: HopRequest) -> (HopMetrics, HopMetrics) {
+    let p = planner();
+    let mut policy = AnalyticPolicy::new(1, p.clone(), PolicyConfig::default()).unwrap();
+    policy.set_task(0, Task::Hop(request)).unwrap();
+    let planned = policy.plan(0).unwrap().clone();
+    let m = Model::default();
+    let landing = StanceState::new(planned.plan.landing.q1d, planned.plan.landing.q2d, 0.0, 0.0);
+    let give_up = planned.plan.launch.duration() + 2.0;
+    let measured = run_hop_with(
+        &m,
+        &rest_state(&m, request.start_q2),
+        &p.config().run,
+        &landing,
+        give_up,
+        &mut PolicyRunner(&mut policy),
+    );
+    (measured, planned.predicted)
+}
+
+#[test]
+fn launch_reaches_the_papers_launch_state() {
+    let m = Model::default();
+    let up = BalanceGains::new(&m, FRAC_PI_2, 0.0).unwrap();
+    let cfg = RunConfig::default();
+    let start = rest_state(&m, 0.0);
+    let launch = |r: &hopper_core::controller::tracking::Reference| {
+        let plan = HopPlan {
+            start: up,
+            launch: Arc::new(r.clone()),
+            flight_gains: up,
+            path_length: 0.5,
+            flight_duration: 0.28,
+            landing: up,
+            landing_traction: None,
+        };
+        run_launch(&m, &m, &plan, &start, &cfg)
+    };
+    let spec = LaunchSpec::paper();
+    let tol = [0.05, 0.15, 0.5, 1.0];
+    let within = |e: &StanceState, t: &[Real; 4]| (0..4).all(|i| e[i].abs() <= t[i]);
+    // The gentle time-reversed reference alone.
+    let gentle = launch(&launch_reference(&m, &up, &spec).unwrap());
+    let e = gentle.end - spec.eta_d;
+    assert!(within(&e, &tol), "gentle reference ends at {:?}", gentle.end);
+    // Negative normal force asked by the plain reference is gone: the foot barely slides forward.
+    assert!(gentle.slip_forward < 1e-3, "forward slip {} m", gentle.slip_forward);
+    // With the target corrected by shooting: better than the paper's (0.06, 0.01, 0.04, 0.001).
+    let (r, end) = corrected_reference(&m, &up, &spec, 8, |r| launch(r).end).unwrap();
+    let e = end - spec.eta_d;
+    assert!(within(&e, &[0.01, 0.005, 0.01, 0.001]), "corrected launch ends at {end:?}");
+    let again = launch(&r);
+    assert_eq!(again.end, end, "the launch is deterministic");
+    assert!(!again.fell);
+}
+
+#[test]
+fn hops_of_half_and_six_tenths_metre() {
+    for lh in [0.5, 0.6] {
+        let (h, predicted) = policy_hop(HopRequest::upright(lh));
+        assert_eq!(h, predicted, "the policy must run exactly the planner's simulation");
+        assert!(h.success(), "{lh} m: {h:?}");
+        assert!((h.flight_time - 0.28).abs() <= 0.15 * 0.28, "{lh} m: flight {} s", h.flight_time);
+        assert!((h.hop_length() - lh).abs() <= 0.03, "{lh} m: hop {} m", h.hop_length());
+        eprintln!(
+            "LH {lh}: hop {:.4} m, flight {:.3} s, slip launch {:.1} mm, slip landing {:.1} mm, rebalanced {:.2} s after touchdown",
+            h.hop_length(),
+            h.flight_time,
+            h.slip_launch * 1e3,
+            h.slip_landing * 1e3,
+            h.rebalance_time.unwrap()
+        );
+    }
+}
+
+#[test]
+fn planner_covers_three_to_seven_tenths_and_caches() {
+    let p = planner();
+    for lh in [0.3, 0.4, 0.5, 0.6, 0.7] {
+        let planned = p.plan(HopRequest::upright(lh)).unwrap();
+        let h = &planned.predicted;
+        assert!(h.success(), "{lh} m did not land and rebalance");
+        assert!((h.hop_length() - lh).abs() <= 0.03, "{lh} m: hop {} m", h.hop_length());
+        let t = std::time::Instant::now();
+        let again = p.plan(HopRequest::upright(lh)).unwrap();
+        assert!(Arc::ptr_eq(&planned, &again));
+        assert!(t.elapsed().as_millis() < 50, "a cached request must be cheap");
+    }
+}
+
+#[test]
+fn lands_and_rebalances_in_a_different_configuration() {
+    let req = HopRequest { length: 0.5, start_q2: 0.0, landing_q2: -0.8 };
+    let (h, _) = policy_hop(req);
+    assert!(h.success(), "{h:?}");
+    assert!((h.hop_length() - 0.5).abs() <= 0.03);
+}
+
+#[test]
+fn policy_rejects_bad_configuration_and_input() {
+    let p = planner();
+    let bad = PolicyConfig { control_period: 2e-3, ..PolicyConfig::default() };
+    let e = AnalyticPolicy::new(1, p.clone(), bad).err().unwrap().to_string();
+    assert!(e.contains("control period"), "{e}");
+    for cfg in [
+        PolicyConfig { control_period: 0.0, ..PolicyConfig::default() },
+        PolicyConfig { torque_limit: Real::NAN, ..PolicyConfig::default() },
+    ] {
+        assert!(cfg.validate().is_err());
+    }
+    let mut policy = AnalyticPolicy::new(2, p, PolicyConfig::default()).unwrap();
+    assert!(policy.set_task(0, Task::Balance { q2: 3.5 }).is_err(), "eq (16) violated");
+    assert!(policy.set_task(5, Task::Balance { q2: 0.0 }).is_err());
+    assert!(policy.set_task(0, Task::Sine { q2: 0.0, rho: 0.01, omega: 0.0 }).is_err());
+    let mut out = [0.0; 2];
+    assert!(policy.act(&[0.0; 15], &[true, true], &mut out).is_err());
+}
