@@ -16,7 +16,7 @@ help: ## list the targets
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet "maturin>=1.7,<2" "numpy>=1.24" "pytest>=8" "mypy>=1.10" "ruff>=0.6"
+	$(PIP) install --quiet "maturin>=1.7,<2" "numpy>=1.24" "matplotlib>=3.8" "pytest>=8" "mypy>=1.10" "ruff>=0.6"
 	touch $(STAMP)
 
 venv: $(STAMP) ## create .venv with the Python tools
@@ -26,6 +26,9 @@ build: venv ## build the Rust extension (release) into the venv
 
 demo: build ## main job: drop the hopper, hold it upright, print the settled contact
 	$(PY) -m hopper_env.demo
+
+paper: build ## regenerate the paper's figures and numbers into docs/figures
+	$(PY) -m hopper_env.paper docs/figures
 
 test-rust: ## Rust tests of the physics core
 	cargo test --release --workspace --exclude hopper_py
@@ -52,4 +55,4 @@ bench: build bench-venv ## simulator benchmark against NumPy and MuJoCo (prints 
 clean: ## remove build outputs and the venv
 	rm -rf target $(VENV)
 
-.PHONY: help venv build demo test-rust test-python lint test bench-venv bench clean
+.PHONY: help venv build demo paper test-rust test-python lint test bench-venv bench clean

@@ -16,20 +16,28 @@ from hopper_env._core import (
     DEFAULT_DT,
     DEFAULT_MAX_PENETRATION,
     STATE_NAMES,
+    AnalyticController,
     Params,
     Simulator,
     __version__,
     balance_gains,
     balanced_q1,
+    foot_path,
+    plan_hop,
+    sine_reference,
 )
 
 __all__ = [
     "DEFAULT_DT",
     "DEFAULT_MAX_PENETRATION",
     "STATE_NAMES",
+    "AnalyticController",
     "Params",
     "Simulator",
     "__version__",
     "balance_gains",
     "balanced_q1",
+    "foot_path",
+    "plan_hop",
+    "sine_reference",
 ]

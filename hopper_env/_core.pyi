@@ -11,12 +11,16 @@ __all__ = [
     "DEFAULT_DT",
     "DEFAULT_MAX_PENETRATION",
     "STATE_NAMES",
+    "AnalyticController",
     "Params",
     "Simulator",
     "__version__",
     "_params_from_dict",
     "balance_gains",
     "balanced_q1",
+    "foot_path",
+    "plan_hop",
+    "sine_reference",
 ]
 
 __version__: Final[str]
@@ -141,3 +145,72 @@ class Simulator:
 
 def balance_gains(q1d: float, q2d: float, params: Params | None = None) -> dict[str, float]: ...
 def balanced_q1(q2: float, params: Params | None = None) -> float: ...
+
+@final
+class AnalyticController:
+    """The paper's analytic controller for a batch of hoppers, as a policy."""
+
+    def __new__(
+        cls,
+        num_systems: int,
+        params: Params | None = None,
+        *,
+        control_period: float = 1e-3,
+        torque_limit: float = 400.0,
+    ) -> Self: ...
+    @property
+    def num_systems(self) -> int: ...
+    def __len__(self) -> int: ...
+    @property
+    def control_period(self) -> float: ...
+    @property
+    def torque_limit(self) -> float: ...
+    def set_balance(self, q2: float = 0.0, indices: Sequence[int] | None = None) -> None: ...
+    def set_hop(
+        self,
+        length: float,
+        start_q2: float = 0.0,
+        landing_q2: float = 0.0,
+        indices: Sequence[int] | None = None,
+    ) -> None: ...
+    def set_hop_from(
+        self,
+        launch_state: Sequence[float],
+        length: float,
+        start_q2: float = 0.0,
+        landing_q2: float = 0.0,
+        correct: bool = True,
+        indices: Sequence[int] | None = None,
+    ) -> None: ...
+    def set_sine(
+        self, rho: float, omega: float, q2: float = 0.0, indices: Sequence[int] | None = None
+    ) -> None: ...
+    def reset(self, indices: Sequence[int] | None = None) -> None: ...
+    def phases(self) -> list[str]: ...
+    def hop_plan(self, index: int) -> dict[str, Any] | None: ...
+    def act(
+        self,
+        state: npt.NDArray[np.float64],
+        contact: npt.NDArray[np.bool_],
+        out: npt.NDArray[np.float64] | None = None,
+    ) -> npt.NDArray[np.float64]: ...
+
+def plan_hop(
+    length: float,
+    start_q2: float = 0.0,
+    landing_q2: float = 0.0,
+    params: Params | None = None,
+    *,
+    control_period: float = 1e-3,
+    torque_limit: float = 400.0,
+) -> dict[str, Any]: ...
+def foot_path(
+    t: npt.NDArray[np.float64], x_start: float, length: float, duration: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def sine_reference(
+    t: npt.NDArray[np.float64],
+    rho: float,
+    omega: float,
+    q2: float = 0.0,
+    params: Params | None = None,
+) -> dict[str, npt.NDArray[np.float64]]: ...

@@ -12,6 +12,14 @@ fn main() {
         Model::default(),
         PlannerConfig { landing_traction: traction, ..PlannerConfig::default() },
     );
+    for (lh, land) in [(0.5, 0.0), (0.5, -0.5), (0.5, -1.0)] {
+        let eta = hopper_core::controller::stance::StanceState::new(2.0, -1.5, -4.4, 7.5);
+        let p = planner
+            .plan_from_launch_state(HopRequest { length: lh, start_q2: 0.0, landing_q2: land }, eta, true)
+            .unwrap();
+        let h = &p.predicted;
+        println!("paper eta_d, LH {lh}, landing q2 {land}: success {} hop {:.4} flight {:.3} Xtd {:+.3} slip land {:.1} mm rebal {:?}", h.success(), h.hop_length(), h.flight_time, h.touchdown_x, h.slip_landing * 1e3, h.rebalance_time);
+    }
     for lh in [0.3, 0.4, 0.5, 0.6, 0.7] {
         let t0 = Instant::now();
         let req = HopRequest { length: lh, start_q2: 0.0, landing_q2 };

@@ -21,11 +21,12 @@ use std::sync::{Arc, Mutex};
 use rayon::prelude::*;
 
 use crate::controller::balance::BalanceGains;
-use crate::controller::evaluate::{run_hop, HopMetrics, RunConfig};
+use crate::controller::evaluate::{run_hop, run_launch, HopMetrics, RunConfig};
 use crate::controller::hop::HopPlan;
-use crate::controller::launch::{launch_reference, LaunchSpec};
-use crate::controller::stance::StanceState;
-use crate::dynamics::Trig;
+use crate::controller::launch::{corrected_reference, launch_reference, LaunchSpec};
+use crate::controller::stance::{self, StanceState};
+use crate::controller::tracking::Reference;
+use crate::dynamics::{com_offset_rate, Trig};
 use crate::error::{Error, Result};
 use crate::math::{Mat2, Real, Vec2};
 use crate::params::Model;
@@ -130,11 +131,31 @@ pub struct HopPlanner {
     model: Model,
     config: PlannerConfig,
     cache: Mutex<HashMap<[u64; 3], Arc<PlannedHop>>>,
+    fixed_cache: Mutex<HashMap<[u64; 8], Arc<PlannedHop>>>,
 }
 
 impl HopPlanner {
     pub fn new(model: Model, config: PlannerConfig) -> HopPlanner {
-        HopPlanner { model, config, cache: Mutex::new(HashMap::new()) }
+        HopPlanner {
+            model,
+            config,
+            cache: Mutex::new(HashMap::new()),
+            fixed_cache: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// A planner shared process-wide by everything that plans for the same model and
+    /// settings, so that its cache is too (environments, policies, figures).
+    pub fn shared(model: Model, config: PlannerConfig) -> Arc<HopPlanner> {
+        type Registry = Mutex<Vec<Arc<HopPlanner>>>;
+        static SHARED: std::sync::OnceLock<Registry> = std::sync::OnceLock::new();
+        let mut reg = SHARED.get_or_init(|| Mutex::new(Vec::new())).lock().expect("planner registry");
+        if let Some(p) = reg.iter().find(|p| p.model == model && p.config == config) {
+            return p.clone();
+        }
+        let p = Arc::new(HopPlanner::new(model, config));
+        reg.push(p.clone());
+        p
     }
 
     pub fn model(&self) -> &Model {
@@ -166,25 +187,40 @@ impl HopPlanner {
         corrections: usize,
     ) -> Option<PlannedHop> {
         let m = &self.model;
-        let cfg = &self.config;
         let start = BalanceGains::for_knee_angle(m, request.start_q2).ok()?;
-        let landing = BalanceGains::for_knee_angle(m, request.landing_q2).ok()?;
         let (q1, q2) = launch_q;
         let w = joint_rates_for_com_velocity(m, q1, q2, Vec2::new(v.0, v.1))?;
         let eta_d = StanceState::new(q1, q2, w[0], w[1]);
         // The gentlest reference that exists (see `launch`): slow launch states fold the
         // knee too far under strongly spread poles.
-        let reference = Arc::new(cfg.spreads.iter().find_map(|&spread| {
+        let reference = self.config.spreads.iter().find_map(|&spread| {
             let spec = LaunchSpec { eta_d, spread, ..LaunchSpec::paper() };
             launch_reference(m, &start, &spec).ok()
-        })?);
+        })?;
+        self.finish(request, eta_d, Arc::new(reference), corrections)
+    }
+
+    /// Completes a plan around a launch reference: flight and landing settings, with
+    /// `TH` and the commanded `LH` made consistent with `corrections` simulations.
+    fn finish(
+        &self,
+        request: &HopRequest,
+        eta_d: StanceState,
+        reference: Arc<Reference>,
+        corrections: usize,
+    ) -> Option<PlannedHop> {
+        let m = &self.model;
+        let cfg = &self.config;
+        let start = BalanceGains::for_knee_angle(m, request.start_q2).ok()?;
+        let landing = BalanceGains::for_knee_angle(m, request.landing_q2).ok()?;
+        let v = com_offset_rate(m, &stance::full_state(&eta_d, 0.0, 0.0));
         let up = BalanceGains::new(m, FRAC_PI_2, 0.0).ok()?;
         let mut plan = HopPlan {
             start,
             launch: reference,
             flight_gains: up,
             path_length: request.length,
-            flight_duration: 0.8 * 2.0 * v.1 / m.params.g,
+            flight_duration: 0.8 * 2.0 * v[1].max(0.5) / m.params.g,
             landing,
             landing_traction: cfg.landing_traction,
         };
@@ -204,10 +240,64 @@ impl HopPlanner {
             request: *request,
             plan,
             launch_state: eta_d,
-            launch_q,
-            com_velocity: v,
+            launch_q: (eta_d[0], eta_d[1]),
+            com_velocity: (v[0], v[1]),
             predicted: h,
         })
+    }
+
+    /// A hop from a given launch state (the paper's η_d, say) instead of a searched
+    /// one. With `correct`, the reference target is shot so that the launch ends at
+    /// `eta_d` on the full model ([`corrected_reference`]). The plan is returned
+    /// whether or not its hop lands (see `predicted`); cached like [`plan`](Self::plan).
+    pub fn plan_from_launch_state(
+        &self,
+        request: HopRequest,
+        eta_d: StanceState,
+        correct: bool,
+    ) -> Result<Arc<PlannedHop>> {
+        let key = [
+            request.length.to_bits(),
+            request.start_q2.to_bits(),
+            request.landing_q2.to_bits(),
+            eta_d[0].to_bits(),
+            eta_d[1].to_bits(),
+            eta_d[2].to_bits(),
+            eta_d[3].to_bits(),
+            correct as u64,
+        ];
+        if let Some(p) = self.fixed_cache.lock().expect("planner cache").get(&key) {
+            return Ok(p.clone());
+        }
+        let m = &self.model;
+        let start = BalanceGains::for_knee_angle(m, request.start_q2)?;
+        let spec = LaunchSpec { eta_d, ..LaunchSpec::paper() };
+        let reference = if correct {
+            let s0 = rest_state(m, request.start_q2);
+            let launch_end = |r: &Reference| {
+                let plan = HopPlan {
+                    start,
+                    launch: Arc::new(r.clone()),
+                    flight_gains: start,
+                    path_length: request.length,
+                    flight_duration: 0.3,
+                    landing: start,
+                    landing_traction: None,
+                };
+                run_launch(m, m, &plan, &s0, &self.config.run).end
+            };
+            corrected_reference(m, &start, &spec, 8, launch_end)?.0
+        } else {
+            launch_reference(m, &start, &spec)?
+        };
+        let planned = Arc::new(self.finish(&request, eta_d, Arc::new(reference), 3).ok_or_else(|| {
+            Error::InvalidConfig {
+                name: "hop request",
+                reason: format!("{request:?} has no balanced configuration"),
+            }
+        })?);
+        self.fixed_cache.lock().expect("planner cache").insert(key, planned.clone());
+        Ok(planned)
     }
 
     fn search(&self, request: HopRequest) -> Result<PlannedHop> {

@@ -25,6 +25,8 @@ pub enum Task {
     Balance { q2: Real },
     /// Hop (planned by the [`HopPlanner`]) and rebalance.
     Hop(HopRequest),
+    /// Hop from a given launch state (see [`HopPlanner::plan_from_launch_state`]).
+    HopFrom { request: HopRequest, launch_state: [Real; 4], correct: bool },
     /// Track `X_d = ρ sin ωt` about the balanced configuration with knee angle `q2`
     /// (eq 18, paper Fig 3).
     Sine { q2: Real, rho: Real, omega: Real },
@@ -134,6 +136,10 @@ impl AnalyticPolicy {
         self.modes[i] = match task {
             Task::Balance { q2 } => Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?),
             Task::Hop(req) => Mode::Hop(self.planner.plan(req)?, HopState::default()),
+            Task::HopFrom { request, launch_state, correct } => {
+                let eta = crate::controller::stance::StanceState::from(launch_state);
+                Mode::Hop(self.planner.plan_from_launch_state(request, eta, correct)?, HopState::default())
+            }
             Task::Sine { q2, rho, omega } => {
                 if !(rho.is_finite() && omega.is_finite() && omega > 0.0) {
                     return Err(Error::InvalidConfig {
