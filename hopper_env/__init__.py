@@ -27,7 +27,22 @@ from hopper_env._core import (
     sine_reference,
 )
 
+import gymnasium as _gym
+
+for _name, _cls in (("Balance", "BalanceEnv"), ("Hop", "HopEnv")):
+    _id = f"hopper_env/{_name}-v0"
+    if _id not in _gym.registry:
+        _gym.register(
+            id=_id,
+            entry_point=f"hopper_env.envs:{_cls}",
+            vector_entry_point=f"hopper_env.envs:{_name}VectorEnv",
+            disable_env_checker=False,
+        )
+
+from hopper_env.policy import AnalyticPolicy  # noqa: E402  (needs the core above)
+
 __all__ = [
+    "AnalyticPolicy",
     "DEFAULT_DT",
     "DEFAULT_MAX_PENETRATION",
     "STATE_NAMES",

@@ -18,6 +18,7 @@ pub mod math;
 pub mod params;
 pub mod state;
 pub mod system;
+pub mod task;
 
 pub use batch::Batch;
 pub use contact::Contact;

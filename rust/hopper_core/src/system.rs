@@ -117,6 +117,20 @@ impl System {
         self.contact = contact(&self.model.params, s[state::Y], s[state::VX], s[state::VY], s[state::U]);
     }
 
+    /// Applies a horizontal impulse `p` [N s] at the upper link's CoM (a push): the
+    /// velocities jump by `M⁻¹ Jᵀ (p, 0)`, `J` the Jacobian of that point.
+    pub fn apply_push(&mut self, p: Real) {
+        let s = &mut self.state;
+        let t = crate::dynamics::Trig::new(s[state::Q1], s[state::Q2]);
+        let prm = &self.model.params;
+        let jt = crate::math::Vec4::new(1.0, 0.0, -prm.l1 * t.s1 - prm.lc2 * t.s12, -prm.lc2 * t.s12) * p;
+        let dv = crate::dynamics::solve_mass(&self.model, &t, &jt);
+        for k in 0..4 {
+            s[state::VX + k] += dv[k];
+        }
+        self.refresh();
+    }
+
     /// Advances `substeps` physics steps with the knee torque held at `tau`.
     /// A diverged system is left untouched.
     pub fn advance(&mut self, cfg: &SimConfig, tau: Real, substeps: usize) {

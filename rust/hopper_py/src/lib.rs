@@ -8,6 +8,7 @@ mod common;
 mod controller;
 mod params;
 mod simulator;
+mod task;
 
 use hopper_core::state;
 use hopper_core::SimConfig;
@@ -18,6 +19,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<params::PyParams>()?;
     m.add_class::<simulator::Simulator>()?;
     controller::register(m)?;
+    task::register(m)?;
     m.add_function(wrap_pyfunction!(balance::balance_gains, m)?)?;
     m.add_function(wrap_pyfunction!(balance::balanced_q1, m)?)?;
     m.add_function(wrap_pyfunction!(params::_params_from_dict, m)?)?;

@@ -15,6 +15,9 @@ use crate::math::Real;
 use crate::params::Model;
 use crate::state::State;
 
+/// Resolution of the hop-length grid the policy plans on [m].
+pub const HOP_GRID: Real = 0.01;
+
 /// Number of observed state components: the state without `u`.
 pub const OBS_DIM: usize = 8;
 
@@ -135,7 +138,7 @@ impl AnalyticPolicy {
         }
         self.modes[i] = match task {
             Task::Balance { q2 } => Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?),
-            Task::Hop(req) => Mode::Hop(self.planner.plan(req)?, HopState::default()),
+            Task::Hop(req) => Mode::Hop(self.plan_near(req)?, HopState::default()),
             Task::HopFrom { request, launch_state, correct } => {
                 let eta = crate::controller::stance::StanceState::from(launch_state);
                 Mode::Hop(self.planner.plan_from_launch_state(request, eta, correct)?, HopState::default())
@@ -153,6 +156,22 @@ impl AnalyticPolicy {
             }
         };
         Ok(())
+    }
+
+    /// Hop lengths are planned on a 1 cm grid (so that a stream of random targets
+    /// costs at most one search per centimetre); the nearest plan's commanded foot
+    /// path is shifted by the remainder, which moves the touchdown point by under
+    /// 5 mm, well inside the landing band.
+    fn plan_near(&self, req: HopRequest) -> Result<Arc<PlannedHop>> {
+        let grid = (req.length / HOP_GRID).round() * HOP_GRID;
+        let base = self.planner.plan(HopRequest { length: grid, ..req })?;
+        if (req.length - grid).abs() < 1e-12 {
+            return Ok(base);
+        }
+        let mut p = (*base).clone();
+        p.plan.path_length += req.length - grid;
+        p.request.length = req.length;
+        Ok(Arc::new(p))
     }
 
     /// Resets system `i`'s phase, keeping its task.

@@ -1,0 +1,270 @@
+"""The single environments, `hopper_env/Balance-v0` and `hopper_env/Hop-v0`."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from hopper_env._core import TaskBatch
+from hopper_env.envs.core import (
+    METRICS,
+    REWARD_TERMS,
+    Buffers,
+    action_space,
+    check_actions,
+    metric_value,
+    observation_space,
+)
+from hopper_env.envs.render import Renderer
+
+_COMMON_DOC = """
+    ## Action Space
+
+    | Num | Action | Min | Max | Unit |
+    |-----|--------|-----|-----|------|
+    | 0 | knee torque τ as a fraction of `torque_limit` (clipped to [−1, 1]) | −1 | 1 | — |
+
+    The torque is held for one control period (zero-order hold) over
+    `round(1 / (control_rate · dt))` physics steps.
+
+    ## Observation Space
+
+    `Box(12,)` of float32; indices 0–7 carry Gaussian sensor noise when `noise_pos` /
+    `noise_vel` are set, and 9–10 are computed from the noisy values with the nominal
+    parameters, as a controller on the robot would.
+
+    | Num | Observation | Min | Max | Unit |
+    |-----|-------------|-----|-----|------|
+    | 0 | foot x relative to its position at reset | −5 | 5 | m |
+    | 1 | foot height y (ground at 0; negative = compression) | −3 | 3 | m |
+    | 2 | q1, lower-link angle from +x | −2π | 2π | rad |
+    | 3 | q2, knee angle relative to the lower link | −2π | 2π | rad |
+    | 4 | ẋ | −20 | 20 | m/s |
+    | 5 | ẏ | −20 | 20 | m/s |
+    | 6 | q̇1 | −60 | 60 | rad/s |
+    | 7 | q̇2 | −120 | 120 | rad/s |
+    | 8 | foot contact switch (normal force > 0) | 0 | 1 | — |
+    | 9 | X, CoM offset from the foot (eq 8) | −1.5 | 1.5 | m |
+    | 10 | L, angular momentum about the foot (eq 9) | −60 | 60 | kg m²/s |
+    | 11 | target: {target} | −3 | 3 | {target_unit} |
+
+    Everything the analytic controller needs (`hopper_env.AnalyticPolicy` reads 0–8 and 11).
+"""
+
+_ARGS_DOC = """
+    ## Arguments
+
+    | Parameter | Type | Default | Description |
+    |-----------|------|---------|-------------|
+    | `render_mode` | str | None | "rgb_array" or "human" |
+    | `control_rate` | float | 250.0 | control steps per second [Hz]; 1/control_rate must be a multiple of `dt` |
+    | `torque_limit` | float | 200.0 | knee torque at action ±1 [N m] |
+    | `episode_length` | float | {length} | truncation after this long [s] (`max_episode_steps` = episode_length · control_rate) |
+    | `params` | `hopper_env.Params` | paper values | nominal physics parameters |
+    | `mu` | float or (low, high) | 0.4 | friction coefficient, drawn per episode from the range |
+    | `mass_scale` | float | 0.0 | m1 and m2 (and I2) scaled per episode by U(1 − s, 1 + s) |
+    | `noise_pos` | float | 0.0 | sensor noise std on x, y, q1, q2 [m, rad] |
+    | `noise_vel` | float | 0.0 | sensor noise std on the rates [m/s, rad/s] |
+    | `q2_range` | (float, float) | (−1.2, 0.6) | Balance: target knee angle range [rad] |
+    | `angle_perturbation` | float | 0.05 | Balance: start angles offset by U(±this) [rad] |
+    | `velocity_perturbation` | float | 0.15 | Balance: start joint rates U(±this) [rad/s] |
+    | `push_rate` | float | 0.0 | Balance: pushes per second (Poisson) |
+    | `push_impulse` | (float, float) | (2, 6) | Balance: push impulse magnitude range, random sign [N s] |
+    | `hop_range` | (float, float) | (0.3, 0.7) | Hop: target hop length range [m] |
+    | `balanced_tol` | float | 0.01 | ‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖ that counts as balanced |
+    | `w_error`, `w_torque` | float | 1.0, 0.01 | reward weights |
+    | `fall_penalty`, `success_bonus` | float | 100, 100 | terminal rewards |
+    | `dt` | float | 2.5e-4 | physics step [s] |
+
+    Invalid values raise `ValueError` naming the option; unknown options raise `TypeError`.
+"""
+
+
+class HopperEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Base of the single environments; see `BalanceEnv` and `HopEnv`."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    task: ClassVar[str] = ""
+
+    def __init__(self, render_mode: str | None = None, **options: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self._options = dict(options)
+        self._task = TaskBatch(1, self.task, self._options)
+        self._buf = Buffers(1)
+        self.render_mode = render_mode
+        self._renderer: Renderer | None = None
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self._needs_reset = True
+        self._seeded = False
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The resolved options."""
+        return self._task.config()
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        target = options.pop("target", None)
+        if options:
+            raise TypeError(f"unknown reset options: {sorted(options)}")
+        if seed is None and not self._seeded:
+            seed = int(self.np_random.integers(2**63))
+        self._seeded = True
+        self._task.reset(0, self._buf.obs, seed=seed, target=None if target is None else float(target))
+        self._needs_reset = False
+        return self._buf.obs[0].copy(), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("call reset() before step() (and after an episode ends)")
+        self._buf.actions[:] = check_actions(action, 1)
+        self._buf.step(self._task, same_step=False)
+        b = self._buf
+        info: dict[str, Any] = {k: float(b.terms[0, j]) for j, k in enumerate(REWARD_TERMS)}
+        info["diverged"] = bool(b.diverged[0])
+        terminated, truncated = bool(b.terminated[0]), bool(b.truncated[0])
+        if b.ended[0]:
+            info.update({k: metric_value(k, b.metrics[0, j]) for j, k in enumerate(METRICS)})
+            self._needs_reset = True
+        if self.render_mode == "human":
+            self.render()
+        return b.obs[0].copy(), float(b.reward[0]), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode= to the constructor")
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.render_mode, self.metadata["render_fps"])
+        return self._renderer.draw(self._task.render_data(0), self.task)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # Pickling and deepcopy: rebuild from the options and replay nothing; the copy
+    # starts unreset (the Rust state is not picklable).
+    def __getstate__(self) -> dict[str, Any]:
+        return {"render_mode": self.render_mode, "options": self._options}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(render_mode=state["render_mode"], **state["options"])  # type: ignore[misc]
+
+
+class BalanceEnv(HopperEnv):
+    __doc__ = (
+        """Balance recovery of the one-joint knee-leg hopper (`hopper_env/Balance-v0`).
+
+    ## Description
+
+    The planar hopper of Azad & Featherstone (two links, one knee actuator, a foot on
+    a compliant ground with Coulomb friction and slip) starts near a random balanced
+    configuration (eq 16: both links sloping upward, CoM above the foot) with random
+    joint rates, and must come to rest in that configuration. Optional pushes (random
+    horizontal impulses on the upper link) and randomised friction, masses and sensor
+    noise make it a robustness benchmark; `hopper_env.AnalyticPolicy` (the paper's
+    balance controller, eqs 8–17) is the baseline.
+"""
+        + _COMMON_DOC.format(target="knee angle q2d of the target configuration", target_unit="rad")
+        + """
+    ## Rewards
+
+    `reward = reward_alive + reward_error + reward_torque + reward_terminal`, each term
+    also in `info`: `reward_alive` = 1 per step (0 on the falling step); `reward_error`
+    = −w_error ‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖²; `reward_torque` = −w_torque a²;
+    `reward_terminal` = −fall_penalty when the episode terminates by a fall or a
+    diverged simulation.
+
+    ## Starting State
+
+    Target `q2d ~ U(q2_range)` (or `reset(options={"target": q2d})`), `q1d` balances it;
+    angles offset by U(±angle_perturbation), joint rates U(±velocity_perturbation),
+    foot at rest on the ground at its static compression.
+
+    ## Episode End
+
+    ### Termination
+    1. Fall: the knee or the head touches the ground, or the CoM is below 0.25 m or
+       more than 0.4 m from the foot horizontally (unrecoverable).
+    2. Diverged simulation (`info["diverged"]` is True).
+
+    ### Truncation
+    After `episode_length` seconds (default 5 s = 1250 steps at 250 Hz).
+
+    At the end of an episode `info` holds: `recovered` (balanced to within
+    `balanced_tol` at some time), `time_to_recovery` [s], `max_slip_distance` (largest
+    foot displacement from the start) [m], `peak_torque` [N m], `energy_used`
+    (∑|τ Δq2|) [J], `fell`, `diverged`, `success` (recovered and did not fall),
+    `episode_return`, `episode_length`.
+"""
+        + _ARGS_DOC.format(length="5.0")
+        + """
+    ## Version History
+
+    * v0: initial version.
+    """
+    )
+    task = "balance"
+
+
+class HopEnv(HopperEnv):
+    __doc__ = (
+        """Hop and rebalance with the one-joint knee-leg hopper (`hopper_env/Hop-v0`).
+
+    ## Description
+
+    The hopper of Azad & Featherstone starts balanced upright, must hop a target
+    distance (part of the observation) and come to rest balanced upright where it
+    lands. Launch, flight and landing are all on the compliant ground with friction,
+    so slip at lift-off and at the landing impact is real. `hopper_env.AnalyticPolicy`
+    (the paper's controller: launch by time reversal, flight foot placement eqs 19–20,
+    landing and rebalancing, with a hop planner) is the baseline.
+"""
+        + _COMMON_DOC.format(target="hop length LH", target_unit="m")
+        + """
+    ## Rewards
+
+    `reward = reward_alive + reward_error + reward_torque + reward_terminal`, each term
+    also in `info`: `reward_alive` = 1 per step (0 on the falling step);
+    `reward_error` = −w_error |x − LH| (foot distance still to go); `reward_torque` =
+    −w_torque a²; `reward_terminal` = success_bonus (1 − min(1, |hop error| / 0.1 m))
+    on success, −fall_penalty on a fall or a diverged simulation.
+
+    ## Starting State
+
+    At rest balanced upright on the ground; `LH ~ U(hop_range)` (or
+    `reset(options={"target": LH})`).
+
+    ## Episode End
+
+    ### Termination
+    1. Success: after a flight, back on the ground and balanced upright to within
+       `balanced_tol` (`info["success"]`).
+    2. Fall: the knee or the head touches the ground.
+    3. Diverged simulation (`info["diverged"]`).
+
+    ### Truncation
+    After `episode_length` seconds (default 12 s = 3000 steps at 250 Hz).
+
+    At the end of an episode `info` holds: `hop_length` (foot displacement from the
+    start) [m], `hop_error` |hop_length − LH| [m], `flight_time` [s], `slip_liftoff`
+    and `slip_landing` (foot sliding before lift-off / after touchdown) [m],
+    `time_to_rebalance` after touchdown [s], `fell`, `diverged`, `success`,
+    `peak_torque`, `energy_used`, `episode_return`, `episode_length`.
+"""
+        + _ARGS_DOC.format(length="12.0")
+        + """
+    ## Version History
+
+    * v0: initial version.
+    """
+    )
+    task = "hop"

@@ -1,0 +1,92 @@
+"""`AnalyticPolicy`: the paper's controller behind stable-baselines3's `predict()`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hopper_env._core import AnalyticController, Params
+
+
+def _task_config(env: Any) -> tuple[str, dict[str, Any], Params]:
+    """(task, resolved options, nominal params) of a hopper env, vector env or SB3 VecEnv."""
+    for candidate in (env, getattr(env, "unwrapped", None), getattr(env, "venv", None)):
+        task = getattr(candidate, "_task", None)
+        if task is not None and hasattr(task, "config"):
+            kind = getattr(candidate, "task", None) or getattr(type(candidate), "task", None)
+            return kind, task.config(), task.params
+    if hasattr(env, "venv"):
+        return _task_config(env.venv)
+    raise TypeError(f"not a hopper_env environment: {type(env).__name__}")
+
+
+class AnalyticPolicy:
+    """The analytic controller as a policy with SB3's signature.
+
+    ``predict(observation, state=None, episode_start=None, deterministic=True)``
+    returns ``(actions, state)`` for one observation of shape ``(12,)`` (action
+    ``(1,)``) or a batch ``(N, 12)`` (actions ``(N, 1)``), exactly as a trained SB3
+    model does, so evaluation code treats both alike. It reads the observation the
+    environment gives (noise and all): joint state and contact (indices 0–8) and the
+    target (11). Its phase per env (balance / launch / flight / landing) restarts
+    where ``episode_start`` is True; without ``episode_start`` it restarts on the
+    first call and wherever the target changes (call ``reset()`` between episodes
+    that share a target).
+
+    Built from the environment it will act in (its task, control rate, torque limit
+    and nominal parameters): ``AnalyticPolicy(env)``. Hop lengths are planned once per
+    centimetre (about 2 s each, cached for the process).
+    """
+
+    def __init__(self, env: Any, *, landing_q2: float = 0.0) -> None:
+        self.task, cfg, self.params = _task_config(env)
+        if self.task not in ("balance", "hop"):
+            raise TypeError(f"unknown hopper task {self.task!r}")
+        self.control_period = 1.0 / float(cfg["control_rate"])
+        self.torque_limit = float(cfg["torque_limit"])
+        self.landing_q2 = landing_q2
+        self._ctrl: AnalyticController | None = None
+        self._targets = np.zeros(0)
+
+    def reset(self) -> None:
+        """Forget every env's phase: the next call starts new episodes."""
+        self._ctrl = None
+
+    def _start(self, i: int, target: float) -> None:
+        assert self._ctrl is not None
+        if self.task == "balance":
+            self._ctrl.set_balance(float(target), indices=[i])
+        else:
+            self._ctrl.set_hop(float(target), landing_q2=self.landing_q2, indices=[i])
+        self._targets[i] = target
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        obs2 = obs.reshape(-1, obs.shape[-1]).astype(np.float64)
+        if obs2.shape[1] != 12:
+            raise ValueError(f"observation: expected shape (12,) or (N, 12), got {obs.shape}")
+        n = obs2.shape[0]
+        targets = obs2[:, 11]
+        if self._ctrl is None or len(self._ctrl) != n:
+            self._ctrl = AnalyticController(
+                n, self.params, control_period=self.control_period, torque_limit=self.torque_limit
+            )
+            self._targets = np.full(n, np.nan)
+            starts = np.ones(n, bool)
+        elif episode_start is not None:
+            starts = np.asarray(episode_start, bool).reshape(n)
+        else:
+            starts = targets != self._targets
+        for i in np.flatnonzero(starts):
+            self._start(int(i), targets[i])
+        tau = self._ctrl.act(np.ascontiguousarray(obs2[:, :8]), obs2[:, 8] > 0.5)
+        actions = np.clip(tau / self.torque_limit, -1.0, 1.0).astype(np.float32).reshape(n, 1)
+        return (actions[0] if single else actions), state
