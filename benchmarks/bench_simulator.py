@@ -120,14 +120,8 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     args = ap.parse_args()
 
-    print(
-        f"hopper_env {hopper_env.__version__}, physics step {DT * 1e3:.3f} ms (RK4), "
-        f"{os.cpu_count()} CPUs"
-    )
-    print(
-        f"NumPy peer agrees with Rust to {check_numpy_matches_rust():.1e} "
-        "(max |state diff|, 0.25 s)"
-    )
+    print(f"hopper_env {hopper_env.__version__}, physics step {DT * 1e3:.3f} ms (RK4), {os.cpu_count()} CPUs")
+    print(f"NumPy peer agrees with Rust to {check_numpy_matches_rust():.1e} (max |state diff|, 0.25 s)")
     mj = bench_mujoco(args.min_time)
     if mj is None:
         print("MuJoCo not installed (make bench installs it): MuJoCo column skipped")

@@ -12,6 +12,8 @@ what is Pythonic.
     (4, 2)
 """
 
+import gymnasium as _gym
+
 from hopper_env._core import (
     DEFAULT_DT,
     DEFAULT_MAX_PENETRATION,
@@ -27,8 +29,6 @@ from hopper_env._core import (
     sine_reference,
 )
 
-import gymnasium as _gym
-
 for _name, _cls in (("Balance", "BalanceEnv"), ("Hop", "HopEnv")):
     _id = f"hopper_env/{_name}-v0"
     if _id not in _gym.registry:
@@ -42,11 +42,11 @@ for _name, _cls in (("Balance", "BalanceEnv"), ("Hop", "HopEnv")):
 from hopper_env.policy import AnalyticPolicy  # noqa: E402  (needs the core above)
 
 __all__ = [
-    "AnalyticPolicy",
     "DEFAULT_DT",
     "DEFAULT_MAX_PENETRATION",
     "STATE_NAMES",
     "AnalyticController",
+    "AnalyticPolicy",
     "Params",
     "Simulator",
     "__version__",

@@ -14,6 +14,7 @@ __all__ = [
     "AnalyticController",
     "Params",
     "Simulator",
+    "TaskBatch",
     "__version__",
     "_params_from_dict",
     "balance_gains",
@@ -111,9 +112,7 @@ class Simulator:
     def get_params(self, index: int) -> Params: ...
     def set_params(self, params: Params, indices: Sequence[int] | None = None) -> None: ...
     def get_state(self, out: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]: ...
-    def set_state(
-        self, state: npt.NDArray[np.float64], indices: Sequence[int] | None = None
-    ) -> None: ...
+    def set_state(self, state: npt.NDArray[np.float64], indices: Sequence[int] | None = None) -> None: ...
     def step(self, torque: npt.NDArray[np.float64], substeps: int = 1) -> None: ...
     @property
     def contact_force(self) -> npt.NDArray[np.float64]: ...
@@ -214,3 +213,57 @@ def sine_reference(
     q2: float = 0.0,
     params: Params | None = None,
 ) -> dict[str, npt.NDArray[np.float64]]: ...
+
+@final
+class TaskBatch:
+    """The Rust side of the Gymnasium environments (see `hopper_env.envs`)."""
+
+    obs_dim: int
+    reward_terms: list[str]
+    metric_names: list[str]
+    def __new__(
+        cls,
+        num_envs: int,
+        task: str,
+        options: dict[str, Any] | None = None,
+        *,
+        num_threads: int = 1,
+    ) -> Self: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def control_period(self) -> float: ...
+    @property
+    def torque_limit(self) -> float: ...
+    @property
+    def max_episode_steps(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def params(self) -> Params: ...
+    def config(self) -> dict[str, Any]: ...
+    def reset(
+        self,
+        index: int,
+        obs: npt.NDArray[np.float32],
+        seed: int | None = None,
+        target: float | None = None,
+        state: Sequence[float] | None = None,
+    ) -> None: ...
+    def step(
+        self,
+        actions: npt.NDArray[np.float64],
+        same_step: bool,
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        terms: npt.NDArray[np.float64],
+        ended: npt.NDArray[np.bool_],
+        metrics: npt.NDArray[np.float64],
+        final_obs: npt.NDArray[np.float32],
+        diverged: npt.NDArray[np.bool_],
+    ) -> None: ...
+    def state(self, index: int) -> npt.NDArray[np.float64]: ...
+    def render_data(self, index: int) -> dict[str, Any]: ...
+    def episode_params(self, index: int) -> Params: ...

@@ -32,10 +32,7 @@ def main() -> None:
     for _ in range(3000):
         # eq (13): tau = -kv Xdot - kx X + kp L + tau_d
         torque[0] = (
-            -gains["kv"] * sim.X_dot[0]
-            - gains["kx"] * sim.X[0]
-            + gains["kp"] * sim.L[0]
-            + gains["tau_d"]
+            -gains["kv"] * sim.X_dot[0] - gains["kx"] * sim.X[0] + gains["kp"] * sim.L[0] + gains["tau_d"]
         )
         sim.step(torque, substeps)
         peak_force = max(peak_force, float(sim.contact_force[0, 1]))
@@ -46,10 +43,7 @@ def main() -> None:
     fx, fy = (float(v) for v in sim.contact_force[0])
     q = sim.get_state()[0]
     print("hopper_env demo: upright hopper dropped from 5 cm, balanced for 3 s (eq 13 at 1 kHz)")
-    print(
-        f"  settled penetration  {z * 1e3:.6f} mm   "
-        f"(static (c g/Kn)^(2/3) = {z_expected * 1e3:.6f} mm)"
-    )
+    print(f"  settled penetration  {z * 1e3:.6f} mm   (static (c g/Kn)^(2/3) = {z_expected * 1e3:.6f} mm)")
     print(f"  normal force Fy      {fy:.4f} N    (c g = {c * params.g:.4f} N)")
     print(f"  friction force Fx    {fx:.2e} N")
     print(f"  peak Fy at landing   {peak_force:.1f} N")

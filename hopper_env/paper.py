@@ -310,16 +310,13 @@ def main(argv: list[str] | None = None) -> None:
             (
                 f"hop {length} m: rebalanced after touchdown; peak τ flight / landing",
                 "(indep. impl.) ~3 s; 149 / 353 N m" if length == 0.5 else "—",
-                f"{h['rebalance_time']:.2f} s; {h['peak_tau_flight']:.0f} / "
-                f"{h['peak_tau_landing']:.0f} N m",
+                f"{h['rebalance_time']:.2f} s; {h['peak_tau_flight']:.0f} / {h['peak_tau_landing']:.0f} N m",
             )
         )
         rows.append(
             (
                 f"hop {length} m: launch state chosen by the planner",
-                "(2, −1.5, −4.4, 7.5)"
-                if length == 0.5
-                else "(indep. impl.) (1.9, −1.3, −5.35, 9.20)",
+                "(2, −1.5, −4.4, 7.5)" if length == 0.5 else "(indep. impl.) (1.9, −1.3, −5.35, 9.20)",
                 "(" + ", ".join(f"{v:.2f}" for v in plan["launch_state"]) + ")",
             )
         )
@@ -328,9 +325,7 @@ def main(argv: list[str] | None = None) -> None:
         lo, td = h["lo"], h["td"]
         t0 = tr["t"][lo]
         tf = tr["t"][lo:td] - t0
-        xd, _ = hopper_env.foot_path(
-            tf, float(start[0, 0]), plan["path_length"], plan["flight_duration"]
-        )
+        xd, _ = hopper_env.foot_path(tf, float(start[0, 0]), plan["path_length"], plan["flight_duration"])
         fig, ax = plt.subplots(figsize=(8, 3.5))
         ax.plot(tf, tr["state"][lo:td, 0], label="foot x")
         ax.plot(tf, xd, "--", label="x_d, eq (20)")

@@ -20,7 +20,12 @@ from hopper_env.envs.core import (
 )
 from hopper_env.envs.render import Renderer
 
-_TASKS = {"hopper_env/Balance-v0": "balance", "hopper_env/Hop-v0": "hop", "balance": "balance", "hop": "hop"}
+_TASKS = {
+    "hopper_env/Balance-v0": "balance",
+    "hopper_env/Hop-v0": "hop",
+    "balance": "balance",
+    "hop": "hop",
+}
 
 
 class HopperVecEnv(VecEnv):
@@ -33,8 +38,15 @@ class HopperVecEnv(VecEnv):
     are those of the Gymnasium envs.
     """
 
-    def __init__(self, env_id: str, num_envs: int = 1, *, num_threads: int = 0, render_mode: str | None = None,
-                 **options: Any) -> None:
+    def __init__(
+        self,
+        env_id: str,
+        num_envs: int = 1,
+        *,
+        num_threads: int = 0,
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> None:
         if env_id not in _TASKS:
             raise ValueError(f"env_id must be one of {sorted(_TASKS)}, got {env_id!r}")
         self.task = _TASKS[env_id]
@@ -110,8 +122,13 @@ class HopperVecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         raise AttributeError(f"cannot set {attr_name!r} on individual envs of a Rust batch")
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
-                   **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
         method = getattr(self, method_name)
         return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
 

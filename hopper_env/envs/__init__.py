@@ -3,4 +3,11 @@
 from hopper_env.envs.single import BalanceEnv, HopEnv, HopperEnv
 from hopper_env.envs.vector import BalanceVectorEnv, HopperVectorEnv, HopVectorEnv
 
-__all__ = ["BalanceEnv", "BalanceVectorEnv", "HopEnv", "HopVectorEnv", "HopperEnv", "HopperVectorEnv"]
+__all__ = [
+    "BalanceEnv",
+    "BalanceVectorEnv",
+    "HopEnv",
+    "HopVectorEnv",
+    "HopperEnv",
+    "HopperVectorEnv",
+]

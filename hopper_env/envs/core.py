@@ -71,7 +71,12 @@ def check_actions(actions: Any, n: int) -> np.ndarray:
     a = np.asarray(actions)
     if a.dtype.kind not in "fiu":
         raise TypeError(f"actions must be numeric, got dtype {a.dtype}")
-    if a.size != n or a.shape not in ((n,), (n, 1), (1,) if n == 1 else (n,), () if n == 1 else (n,)):
+    if a.size != n or a.shape not in (
+        (n,),
+        (n, 1),
+        (1,) if n == 1 else (n,),
+        () if n == 1 else (n,),
+    ):
         raise ValueError(f"actions: expected shape ({n}, 1), got {a.shape}")
     a = a.reshape(n).astype(np.float64)
     bad = np.flatnonzero(~np.isfinite(a))

@@ -51,6 +51,12 @@ _COMMON_DOC = """
     | 11 | target: {target} | −3 | 3 | {target_unit} |
 
     Everything the analytic controller needs (`hopper_env.AnalyticPolicy` reads 0–8 and 11).
+
+    ## Reset options
+
+    `reset(seed=..., options={{"target": value, "state": s}})`: `target` fixes this
+    episode's target (index 11); `state`, a 9-vector `(x, y, q1, q2, ẋ, ẏ, q̇1, q̇2, u)`,
+    replaces the drawn start state (its foot x becomes the episode's origin).
 """
 
 _ARGS_DOC = """
@@ -90,7 +96,9 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def __init__(self, render_mode: str | None = None, **options: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self._options = dict(options)
         self._task = TaskBatch(1, self.task, self._options)
         self._buf = Buffers(1)
@@ -112,12 +120,21 @@ class HopperEnv(gym.Env[np.ndarray, np.ndarray]):
         super().reset(seed=seed)
         options = dict(options or {})
         target = options.pop("target", None)
+        start = options.pop("state", None)
         if options:
             raise TypeError(f"unknown reset options: {sorted(options)}")
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
         self._seeded = True
-        self._task.reset(0, self._buf.obs, seed=seed, target=None if target is None else float(target))
+        if start is not None:
+            start = [float(v) for v in np.asarray(start, dtype=np.float64).reshape(9)]
+        self._task.reset(
+            0,
+            self._buf.obs,
+            seed=seed,
+            target=None if target is None else float(target),
+            state=start,
+        )
         self._needs_reset = False
         return self._buf.obs[0].copy(), {}
 

@@ -59,7 +59,9 @@ class HopperVectorEnv(VectorEnv):
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {mode}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self.num_envs = int(num_envs)
         self._task = TaskBatch(self.num_envs, self.task, dict(options), num_threads=num_threads)
         self._buf = Buffers(self.num_envs)
@@ -83,7 +85,7 @@ class HopperVectorEnv(VectorEnv):
         seed: int | list[int | None] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
+        super().reset(seed=seed if isinstance(seed, int) else None)
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
@@ -99,13 +101,19 @@ class HopperVectorEnv(VectorEnv):
         options = dict(options or {})
         target = options.pop("target", None)
         reset_mask = options.pop("reset_mask", None)
+        states = options.pop("state", None)
+        if states is not None:
+            states = np.asarray(states, dtype=np.float64)
+            if states.shape != (n, 9):
+                raise ValueError(f"options['state']: expected shape ({n}, 9), got {states.shape}")
         if options:
             raise TypeError(f"unknown reset options: {sorted(options)}")
         targets = np.broadcast_to(np.asarray(target, dtype=float), (n,)) if target is not None else None
         mask = np.ones(n, bool) if reset_mask is None else np.asarray(reset_mask, bool)
         for i in np.flatnonzero(mask):
             t = None if targets is None else float(targets[i])
-            self._task.reset(int(i), self._buf.obs, seed=seeds[i], target=t)
+            s0 = None if states is None else [float(v) for v in states[i]]
+            self._task.reset(int(i), self._buf.obs, seed=seeds[i], target=t, state=s0)
         self._reset_once = True
         return self._buf.obs.copy(), {}
 
@@ -133,12 +141,13 @@ class HopperVectorEnv(VectorEnv):
                 infos["final_info"] = episode
                 infos["_final_info"] = ended
             else:
-                infos.update(episode)
+                # `diverged` is already there for every env, every step.
+                infos.update({k: v for k, v in episode.items() if k not in ("diverged", "_diverged")})
         if self.render_mode == "human":
             self.render()
         return b.obs.copy(), b.reward.copy(), b.terminated.copy(), b.truncated.copy(), infos
 
-    def render(self) -> tuple[np.ndarray, ...] | None:
+    def render(self) -> list[np.ndarray] | None:  # type: ignore[override]
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode")
             return None
@@ -147,7 +156,7 @@ class HopperVectorEnv(VectorEnv):
         if self.render_mode == "human":
             self._renderer.draw(self._task.render_data(0), self.task)
             return None
-        return tuple(self._renderer.draw(self._task.render_data(i), self.task) for i in range(self.num_envs))
+        return [self._renderer.draw(self._task.render_data(i), self.task) for i in range(self.num_envs)]
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

@@ -33,7 +33,8 @@ pub enum TaskKind {
 pub const OBS_DIM: usize = 12;
 /// Reward terms, in [`REWARD_TERMS`] order.
 pub const N_TERMS: usize = 4;
-pub const REWARD_TERMS: [&str; N_TERMS] = ["reward_alive", "reward_error", "reward_torque", "reward_terminal"];
+pub const REWARD_TERMS: [&str; N_TERMS] =
+    ["reward_alive", "reward_error", "reward_torque", "reward_terminal"];
 /// Episode metrics, in [`METRICS`] order (NaN where not applicable).
 pub const N_METRICS: usize = 16;
 pub const METRICS: [&str; N_METRICS] = [
@@ -132,10 +133,17 @@ impl TaskConfig {
         self.params.validate()?;
         SimConfig { dt: self.dt, ..SimConfig::default() }.validate()?;
         let sub = self.control_period / self.dt;
-        if !(self.control_period.is_finite() && self.control_period > 0.0 && (sub - sub.round()).abs() < 1e-9 && sub >= 1.0) {
+        if !(self.control_period.is_finite()
+            && self.control_period > 0.0
+            && (sub - sub.round()).abs() < 1e-9
+            && sub >= 1.0)
+        {
             return bad(
                 "control_rate",
-                format!("the control period {} s must be a positive multiple of the physics step {} s", self.control_period, self.dt),
+                format!(
+                    "the control period {} s must be a positive multiple of the physics step {} s",
+                    self.control_period, self.dt
+                ),
             );
         }
         if !(self.torque_limit.is_finite() && self.torque_limit > 0.0) {
@@ -146,7 +154,10 @@ impl TaskConfig {
         }
         let range = |name: &'static str, (a, b): (Real, Real), lo: Real, hi: Real| {
             if !(a.is_finite() && b.is_finite() && a <= b && a >= lo && b <= hi) {
-                return bad(name, format!("must be a range (low <= high) within [{lo}, {hi}], got ({a}, {b})"));
+                return bad(
+                    name,
+                    format!("must be a range (low <= high) within [{lo}, {hi}], got ({a}, {b})"),
+                );
             }
             Ok(())
         };
@@ -263,9 +274,12 @@ impl EnvBatch {
         let pool = if threads == 1 {
             None
         } else {
-            Some(rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| {
-                Error::InvalidConfig { name: "num_threads", reason: e.to_string() }
-            })?)
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| Error::InvalidConfig { name: "num_threads", reason: e.to_string() })?,
+            )
         };
         let envs = (0..n)
             .map(|i| Env {
@@ -318,8 +332,16 @@ impl EnvBatch {
     }
 
     /// Starts a new episode in env `i`. `seed` re-seeds its random stream; `target`
-    /// fixes the hop length (Hop) or the target knee angle (Balance).
-    pub fn reset(&mut self, i: usize, seed: Option<u64>, target: Option<Real>, obs: &mut [f32]) -> Result<()> {
+    /// fixes the hop length (Hop) or the target knee angle (Balance); `start`
+    /// replaces the drawn start state (the foot's x is the episode's origin).
+    pub fn reset(
+        &mut self,
+        i: usize,
+        seed: Option<u64>,
+        target: Option<Real>,
+        start: Option<&State>,
+        obs: &mut [f32],
+    ) -> Result<()> {
         if i >= self.envs.len() {
             return Err(Error::Index { index: i, len: self.envs.len() });
         }
@@ -327,7 +349,10 @@ impl EnvBatch {
             let ok = match self.cfg.kind {
                 TaskKind::Hop => t.is_finite() && t > 0.0 && t <= 2.0,
                 TaskKind::Balance => {
-                    t.is_finite() && crate::controller::balance::BalanceGains::for_knee_angle(&Model::new(self.cfg.params)?, t).is_ok()
+                    t.is_finite()
+                        && t.abs() <= 2.5
+                        && crate::controller::balance::BalanceGains::for_knee_angle(&self.envs[i].nominal, t)
+                            .is_ok()
                 }
             };
             if !ok {
@@ -337,11 +362,20 @@ impl EnvBatch {
                 });
             }
         }
+        if let Some(s0) = start {
+            if let Some(c) = s0.iter().position(|v| !v.is_finite()) {
+                return Err(Error::NonFinite { what: "start state", index: i, component: Some(c) });
+            }
+        }
         let env = &mut self.envs[i];
         if let Some(s) = seed {
             env.rng = seed_rng(s);
         }
         reset_env(&self.cfg, env, target);
+        if let Some(s0) = start {
+            env.sys.set_state(s0, i)?;
+            env.ep.x_start = s0[state::X];
+        }
         write_obs(&self.cfg, env, &mut obs[..OBS_DIM]);
         Ok(())
     }
@@ -377,7 +411,9 @@ impl EnvBatch {
             step_env(&cfg, env, a, mode, obs, rew, term, trunc, terms, ended, metrics, fobs, div);
         };
         match &self.pool {
-            Some(pool) if work >= 4096 => pool.install(|| jobs.into_par_iter().with_min_len(16).for_each(run)),
+            Some(pool) if work >= 4096 => {
+                pool.install(|| jobs.into_par_iter().with_min_len(16).for_each(run))
+            }
             _ => jobs.into_iter().for_each(run),
         }
         Ok(())
@@ -473,7 +509,11 @@ fn write_obs(cfg: &TaskConfig, env: &mut Env, obs: &mut [f32]) {
 }
 
 fn balance_error(s: &State, q: (Real, Real)) -> Real {
-    ((s[state::Q1] - q.0).powi(2) + (s[state::Q2] - q.1).powi(2) + s[state::W1].powi(2) + s[state::W2].powi(2)).sqrt()
+    ((s[state::Q1] - q.0).powi(2)
+        + (s[state::Q2] - q.1).powi(2)
+        + s[state::W1].powi(2)
+        + s[state::W2].powi(2))
+    .sqrt()
 }
 
 /// Unrecoverable for balancing: fallen, or the CoM collapsed below 0.25 m, or more
@@ -585,7 +625,12 @@ fn step_env(
                 ep.fell = true;
                 term = true;
             }
-            if !term && ep.touchdown.is_some() && ep.rebalanced_at.is_none() && in_contact && err < cfg.balanced_tol {
+            if !term
+                && ep.touchdown.is_some()
+                && ep.rebalanced_at.is_none()
+                && in_contact
+                && err < cfg.balanced_tol
+            {
                 ep.rebalanced_at = Some(t);
                 term = true;
                 let hop_error = (s[state::X] - ep.x_start - ep.target).abs();
@@ -654,7 +699,11 @@ fn write_metrics(cfg: &TaskConfig, env: &Env, out: &mut [f64]) {
         },
         b(ep.fell),
         b(ep.diverged),
-        b(if hop { ep.rebalanced_at.is_some() } else { ep.recovered_at.is_some() && !ep.fell && !ep.diverged }),
+        b(if hop {
+            ep.rebalanced_at.is_some()
+        } else {
+            ep.recovered_at.is_some() && !ep.fell && !ep.diverged
+        }),
         ep.ret,
         ep.steps as Real,
     ];

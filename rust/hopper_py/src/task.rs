@@ -1,7 +1,10 @@
 //! `TaskBatch`: the Rust side of the Gymnasium environments. Python owns the
 //! buffers (allocated once); each call fills them in place with the GIL released.
 
-use hopper_core::task::{Autoreset, EnvBatch, StepBuffers, TaskConfig, TaskKind, METRICS, N_METRICS, N_TERMS, OBS_DIM, REWARD_TERMS};
+use hopper_core::task::{
+    Autoreset, EnvBatch, StepBuffers, TaskConfig, TaskKind, METRICS, N_METRICS, N_TERMS, OBS_DIM,
+    REWARD_TERMS,
+};
 use hopper_core::Real;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -39,7 +42,9 @@ fn config_from(kind: TaskKind, options: Option<&Bound<'_, PyDict>>) -> PyResult<
             "control_rate" => {
                 let rate = f(&v)?;
                 if !(rate.is_finite() && rate > 0.0) {
-                    return Err(PyValueError::new_err(format!("invalid `control_rate`: must be positive, got {rate}")));
+                    return Err(PyValueError::new_err(format!(
+                        "invalid `control_rate`: must be positive, got {rate}"
+                    )));
                 }
                 c.control_period = 1.0 / rate;
                 // Snap to a multiple of the physics step when it is one up to rounding.
@@ -52,7 +57,9 @@ fn config_from(kind: TaskKind, options: Option<&Bound<'_, PyDict>>) -> PyResult<
             "episode_length" => {
                 let secs = f(&v)?;
                 if !(secs.is_finite() && secs > 0.0) {
-                    return Err(PyValueError::new_err(format!("invalid `episode_length`: must be positive [s], got {secs}")));
+                    return Err(PyValueError::new_err(format!(
+                        "invalid `episode_length`: must be positive [s], got {secs}"
+                    )));
                 }
                 episode_length = Some(secs);
             }
@@ -80,7 +87,11 @@ fn config_from(kind: TaskKind, options: Option<&Bound<'_, PyDict>>) -> PyResult<
     Ok(c)
 }
 
-fn check<'py, T: numpy::Element>(a: &Bound<'py, PyAny>, name: &str, shape: &[usize]) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+fn check<'py, T: numpy::Element>(
+    a: &Bound<'py, PyAny>,
+    name: &str,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
     let arr = a
         .downcast::<PyArrayDyn<T>>()
         .map_err(|_| PyTypeError::new_err(format!("{name}: wrong array type")))?
@@ -101,11 +112,18 @@ pub struct PyTaskBatch {
 impl PyTaskBatch {
     #[new]
     #[pyo3(signature = (num_envs, task, options=None, *, num_threads=1))]
-    fn new(num_envs: i64, task: &str, options: Option<&Bound<'_, PyDict>>, num_threads: i64) -> PyResult<Self> {
+    fn new(
+        num_envs: i64,
+        task: &str,
+        options: Option<&Bound<'_, PyDict>>,
+        num_threads: i64,
+    ) -> PyResult<Self> {
         let kind = match task {
             "balance" => TaskKind::Balance,
             "hop" => TaskKind::Hop,
-            other => return Err(PyValueError::new_err(format!("task must be 'balance' or 'hop', got {other:?}"))),
+            other => {
+                return Err(PyValueError::new_err(format!("task must be 'balance' or 'hop', got {other:?}")))
+            }
         };
         if num_envs < 1 {
             return Err(PyValueError::new_err(format!("num_envs must be at least 1, got {num_envs}")));
@@ -193,14 +211,24 @@ impl PyTaskBatch {
 
     /// Resets env `index` (seed re-seeds its stream; target fixes the hop length or the
     /// target knee angle) and writes its first observation into row `index` of `obs`.
-    #[pyo3(signature = (index, obs, seed=None, target=None))]
-    fn reset(&mut self, index: i64, obs: &Bound<'_, PyAny>, seed: Option<u64>, target: Option<Real>) -> PyResult<()> {
+    #[pyo3(signature = (index, obs, seed=None, target=None, state=None))]
+    fn reset(
+        &mut self,
+        index: i64,
+        obs: &Bound<'_, PyAny>,
+        seed: Option<u64>,
+        target: Option<Real>,
+        state: Option<[Real; 9]>,
+    ) -> PyResult<()> {
         let n = self.batch.len();
         let i = resolve_indices(Some(vec![index]), n)?[0];
         let obs = check::<f32>(obs, "obs", &[n, OBS_DIM])?;
         let mut w = obs.readwrite();
         let slice = w.as_slice_mut().expect("contiguous");
-        self.batch.reset(i, seed, target, &mut slice[i * OBS_DIM..(i + 1) * OBS_DIM]).map_err(to_py_err)
+        let start = state.map(|s| hopper_core::State::from_column_slice(&s));
+        self.batch
+            .reset(i, seed, target, start.as_ref(), &mut slice[i * OBS_DIM..(i + 1) * OBS_DIM])
+            .map_err(to_py_err)
     }
 
     /// One control period for all envs; every buffer is written in place.
@@ -237,9 +265,15 @@ impl PyTaskBatch {
             check::<f32>(final_obs, "final_obs", &[n, OBS_DIM])?,
             check::<bool>(diverged, "diverged", &[n])?,
         );
-        let (mut o, mut r, mut te, mut tr) = (obs.readwrite(), reward.readwrite(), terminated.readwrite(), truncated.readwrite());
-        let (mut tm, mut en, mut me, mut fo, mut dv) =
-            (terms.readwrite(), ended.readwrite(), metrics.readwrite(), final_obs.readwrite(), diverged.readwrite());
+        let (mut o, mut r, mut te, mut tr) =
+            (obs.readwrite(), reward.readwrite(), terminated.readwrite(), truncated.readwrite());
+        let (mut tm, mut en, mut me, mut fo, mut dv) = (
+            terms.readwrite(),
+            ended.readwrite(),
+            metrics.readwrite(),
+            final_obs.readwrite(),
+            diverged.readwrite(),
+        );
         let mut bufs = StepBuffers {
             obs: o.as_slice_mut().expect("contiguous"),
             reward: r.as_slice_mut().expect("contiguous"),

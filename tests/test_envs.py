@@ -1,0 +1,295 @@
+"""Gymnasium and stable-baselines3 conformance, determinism, autoreset, and the baseline policy."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import hopper_env
+from hopper_env import AnalyticPolicy
+from hopper_env.envs import BalanceEnv, HopEnv
+
+IDS = ["hopper_env/Balance-v0", "hopper_env/Hop-v0"]
+
+
+def make_vec(env_id: str, n: int, **kw):
+    return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+
+
+# --- conformance ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_check_env_without_warnings(env_id: str) -> None:
+    env = gym.make(env_id).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sb3_check_env(env_id: str) -> None:
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check(gym.make(env_id).unwrapped, warn=True)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_registration_and_native_vector_env(env_id: str) -> None:
+    spec = gym.spec(env_id)
+    assert spec.entry_point and spec.vector_entry_point
+    venv = make_vec(env_id, 3)
+    assert isinstance(venv, hopper_env.envs.HopperVectorEnv)  # no wrappers, no subprocesses
+    assert venv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    assert venv.single_action_space == gym.spaces.Box(-1, 1, (1,), np.float32)
+    obs, _info = venv.reset(seed=0)
+    assert obs.shape == (3, 12) and obs.dtype == np.float32
+    assert venv.observation_space.contains(obs)
+
+
+# --- determinism ----------------------------------------------------------------------------
+
+
+def rollout_vec(env_id: str, n: int, seed, steps: int, **kw) -> list[tuple]:
+    venv = make_vec(env_id, n, **kw)
+    obs, _ = venv.reset(seed=seed)
+    rng = np.random.default_rng(1)
+    out = [(obs,)]
+    for _ in range(steps):
+        a = rng.uniform(-0.3, 0.3, (n, 1)).astype(np.float32)
+        obs, r, te, tr, _info = venv.step(a)
+        out.append((obs, r, te, tr))
+    return out
+
+
+def test_vector_env_equals_single_envs_stepped_one_by_one() -> None:
+    n, steps = 4, 400  # long enough for episodes to end (falls) and autoreset
+    vec = rollout_vec("hopper_env/Balance-v0", n, 10, steps, velocity_perturbation=1.0)
+    rng = np.random.default_rng(1)
+    actions = [rng.uniform(-0.3, 0.3, (n, 1)).astype(np.float32) for _ in range(steps)]
+    ended_any = False
+    for i in range(n):
+        env = BalanceEnv(velocity_perturbation=1.0)
+        obs, _ = env.reset(seed=10 + i)
+        assert np.array_equal(obs, vec[0][0][i])
+        needs_reset = False
+        for k in range(steps):
+            if needs_reset:  # the vector env resets on this step (next-step autoreset)
+                obs, _ = env.reset()
+                r, te, tr = 0.0, False, False
+                needs_reset = False
+            else:
+                obs, r, te, tr, _ = env.step(actions[k][i])
+                needs_reset = te or tr
+                ended_any |= needs_reset
+            v_obs, v_r, v_te, v_tr = vec[k + 1]
+            assert np.array_equal(obs, v_obs[i]), f"env {i} step {k}"
+            assert (r, te, tr) == (v_r[i], v_te[i], v_tr[i])
+    assert ended_any, "the rollout must cover an episode end and its autoreset"
+
+
+def test_seeding_determinism() -> None:
+    a = rollout_vec("hopper_env/Hop-v0", 3, 7, 50)
+    b = rollout_vec("hopper_env/Hop-v0", 3, 7, 50)
+    c = rollout_vec("hopper_env/Hop-v0", 3, 8, 50)
+    assert all(np.array_equal(x[0], y[0]) for x, y in zip(a, b, strict=True))
+    assert not np.array_equal(a[0][0], c[0][0])  # different seeds draw different targets
+    # per-env seeds
+    venv = make_vec("hopper_env/Balance-v0", 3)
+    obs, _ = venv.reset(seed=[5, None, 9])
+    single = BalanceEnv()
+    assert np.array_equal(obs[0], single.reset(seed=5)[0])
+    assert np.array_equal(obs[2], single.reset(seed=9)[0])
+    with pytest.raises(ValueError, match="expected 3 seeds"):
+        venv.reset(seed=[1, 2])
+    # batch size and thread count do not matter
+    one = rollout_vec("hopper_env/Balance-v0", 8, 3, 60, num_threads=1)
+    two = rollout_vec("hopper_env/Balance-v0", 8, 3, 60, num_threads=2)
+    assert all(np.array_equal(x[0], y[0]) for x, y in zip(one, two, strict=True))
+
+
+def test_autoreset_modes() -> None:
+    kw = dict(episode_length=0.2)  # 50 steps at 250 Hz
+    nxt = make_vec("hopper_env/Balance-v0", 2, **kw)
+    same = make_vec("hopper_env/Balance-v0", 2, autoreset_mode=AutoresetMode.SAME_STEP, **kw)
+    assert same.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    _o1, _ = nxt.reset(seed=0)
+    _o2, _ = same.reset(seed=0)
+    zero = np.zeros((2, 1), np.float32)
+    for _ in range(49):
+        nxt.step(zero)
+        same.step(zero)
+    last_n = nxt.step(zero)
+    last_s = same.step(zero)
+    assert last_n[3].all() and last_s[3].all(), "both truncate at 50 steps"
+    # same-step: the next episode's first obs now, the final one in info
+    assert last_s[4]["_final_obs"].all()
+    np.testing.assert_array_equal(last_s[4]["final_obs"], last_n[0])
+    assert last_s[4]["final_info"]["_episode_length"].all()
+    assert "recovered" in last_n[4] and last_n[4]["_recovered"].all()
+    # next-step: the following step resets with zero reward and no flags
+    obs, r, te, tr, _ = nxt.step(np.ones((2, 1), np.float32))
+    np.testing.assert_array_equal(obs, last_s[0])
+    assert (r == 0).all() and not te.any() and not tr.any()
+
+
+def test_pickle_and_deepcopy_of_single_env() -> None:
+    env = HopEnv(hop_range=(0.4, 0.45), mu=(0.3, 0.5))
+    env.reset(seed=3)
+    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        assert clone.config == env.config
+        a, _ = clone.reset(seed=3)
+        b, _ = HopEnv(hop_range=(0.4, 0.45), mu=(0.3, 0.5)).reset(seed=3)
+        assert np.array_equal(a, b)
+
+
+# --- rewards and episode ends ------------------------------------------------------------------
+
+
+def test_reward_terms_sum_to_the_reward() -> None:
+    for env_id in IDS:
+        env = gym.make(env_id)
+        env.reset(seed=1)
+        for _ in range(100):
+            _, r, te, tr, info = env.step(env.action_space.sample())
+            terms = [info[k] for k in ("reward_alive", "reward_error", "reward_torque", "reward_terminal")]
+            assert r == pytest.approx(sum(terms), rel=1e-12, abs=1e-12)
+            if te or tr:
+                break
+
+
+def test_each_termination_condition_fires() -> None:
+    # Balance: pushing the knee flat out topples it.
+    env = BalanceEnv()
+    env.reset(seed=0)
+    for _ in range(1000):
+        _, _, te, tr, info = env.step(np.array([1.0], np.float32))
+        if te or tr:
+            break
+    assert te and info["fell"] and not info["diverged"] and info["reward_terminal"] == -100.0
+    # Hop: the analytic policy lands and rebalances: terminated with success.
+    env = HopEnv()
+    pol = AnalyticPolicy(env)
+    obs, _ = env.reset(seed=0, options={"target": 0.5})
+    while True:
+        a, _ = pol.predict(obs)
+        obs, _, te, tr, info = env.step(a)
+        if te or tr:
+            break
+    assert te and info["success"] and not info["fell"] and info["reward_terminal"] > 90
+    assert abs(info["hop_error"]) <= 0.03
+    # Truncation at the time limit.
+    env = BalanceEnv(episode_length=0.1, velocity_perturbation=0.0, angle_perturbation=0.0)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        steps += 1
+        _, _, te, tr, info = env.step(np.zeros(1, np.float32))
+        if te or tr:
+            break
+    assert tr and not te and steps == 25
+    # Diverged: a start state driving the foot 500 m/s into the ground.
+    start = np.array([0, 0, np.pi / 2, 0, 0, -500.0, 0, 0, 0])
+    obs, _ = env.reset(seed=0, options={"state": start})
+    _, _r, te, tr, info = env.step(np.zeros(1, np.float32))
+    assert te and info["diverged"] and info["reward_terminal"] == -100.0
+
+
+# --- the analytic baseline ----------------------------------------------------------------------
+
+
+def test_analytic_policy_recovers_balance_in_95_percent_of_200_episodes() -> None:
+    venv = make_vec("hopper_env/Balance-v0", 200)
+    pol = AnalyticPolicy(venv)
+    obs, _ = venv.reset(seed=2026)
+    recovered = np.full(200, np.nan)
+    start = np.ones(200, bool)
+    while np.isnan(recovered).any():
+        a, _ = pol.predict(obs, episode_start=start)
+        obs, _, te, tr, info = venv.step(a)
+        start = te | tr
+        if "recovered" in info:
+            fresh = info["_recovered"] & np.isnan(recovered)
+            recovered[fresh] = info["recovered"][fresh]
+    assert recovered.mean() >= 0.95, f"recovered {recovered.mean():.1%}"
+
+
+def test_analytic_policy_predict_signature() -> None:
+    env = gym.make("hopper_env/Balance-v0")
+    pol = AnalyticPolicy(env)
+    obs, _ = env.reset(seed=0)
+    a, state = pol.predict(obs)
+    assert a.shape == (1,) and a.dtype == np.float32 and state is None
+    batch, _ = pol.predict(np.stack([obs, obs]), episode_start=np.array([True, True]))
+    assert batch.shape == (2, 1)
+    with pytest.raises(ValueError, match="expected shape"):
+        pol.predict(np.zeros(5))
+    with pytest.raises(TypeError, match="not a hopper_env environment"):
+        AnalyticPolicy(gym.make("CartPole-v1"))
+
+
+# --- bad input ------------------------------------------------------------------------------------
+
+
+def test_bad_input_gets_clear_errors() -> None:
+    env = BalanceEnv()
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(np.zeros(1, np.float32))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expected shape \(1, 1\)"):
+        env.step(np.zeros(3, np.float32))
+    with pytest.raises(ValueError, match="action of env 0 is not finite"):
+        env.step(np.array([np.nan], np.float32))
+    with pytest.raises(ValueError, match="not finite"):
+        env.step(np.array([np.inf], np.float32))
+    with pytest.raises(TypeError, match="unknown option `frobnicate`"):
+        BalanceEnv(frobnicate=1)
+    with pytest.raises(ValueError, match="`torque_limit`"):
+        BalanceEnv(torque_limit=-5.0)
+    with pytest.raises(ValueError, match="`mu`"):
+        BalanceEnv(mu=(0.8, 0.2))
+    with pytest.raises(ValueError, match="control_rate"):
+        BalanceEnv(control_rate=333.0)
+    with pytest.raises(ValueError, match="not a valid target"):
+        BalanceEnv().reset(options={"target": 99.0})
+    with pytest.raises(TypeError, match="unknown reset options"):
+        env.reset(options={"bogus": 1})
+    venv = make_vec("hopper_env/Hop-v0", 3)
+    with pytest.raises(gym.error.ResetNeeded):
+        venv.step(np.zeros((3, 1), np.float32))
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expected shape \(3, 1\)"):
+        venv.step(np.zeros((2, 1), np.float32))
+    bad = np.zeros((3, 1), np.float32)
+    bad[1] = np.nan
+    with pytest.raises(ValueError, match="action of env 1 is not finite"):
+        venv.step(bad)
+
+
+def test_a_diverging_env_does_not_corrupt_the_others() -> None:
+    n = 4
+    start = np.tile([0, -6.98629e-4, np.pi / 2, 0, 0, 0, 0, 0, 0], (n, 1))
+    start[2, 5] = -500.0  # env 2 hits the ground at 500 m/s
+    venv = make_vec("hopper_env/Balance-v0", n)
+    ref = make_vec("hopper_env/Balance-v0", n)
+    obs, _ = venv.reset(seed=4, options={"state": start})
+    clean = start.copy()
+    clean[2, 5] = 0.0
+    ref.reset(seed=4, options={"state": clean})
+    a = np.full((n, 1), 0.05, np.float32)
+    obs, _r, te, _tr, info = venv.step(a)
+    ref_obs, *_ = ref.step(a)
+    assert info["diverged"].tolist() == [False, False, True, False]
+    assert te[2] and info["_diverged"].all()
+    for i in (0, 1, 3):
+        assert np.array_equal(obs[i], ref_obs[i])
+        assert np.isfinite(obs[i]).all()

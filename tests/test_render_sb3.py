@@ -1,0 +1,102 @@
+"""Rendering (rgb_array, RecordVideo, vector frames) and the stable-baselines3 VecEnv adapter."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hopper_env
+from hopper_env.envs import HopEnv
+
+
+def test_rgb_array_frames_show_the_hopper() -> None:
+    env = HopEnv(render_mode="rgb_array")
+    env.reset(seed=0, options={"target": 0.5})
+    frame = env.render()
+    assert frame is not None and frame.shape == (400, 640, 3) and frame.dtype == np.uint8
+    # the links are drawn in blue, the target marker in red, the contact force in orange
+    blue = (frame[..., 2] > 150) & (frame[..., 0] < 80)
+    red = (frame[..., 0] > 180) & (frame[..., 1] < 60) & (frame[..., 2] < 60)
+    orange = (frame[..., 0] > 200) & (frame[..., 1] > 90) & (frame[..., 1] < 150) & (frame[..., 2] < 30)
+    assert blue.sum() > 500 and red.sum() > 10 and orange.sum() > 10
+    # the picture changes when the hopper moves
+    for _ in range(60):
+        env.step(np.array([1.0], np.float32))
+    assert not np.array_equal(frame, env.render())
+
+
+def test_record_video(tmp_path: Path) -> None:
+    pytest.importorskip("moviepy")
+    env = gym.wrappers.RecordVideo(
+        gym.make("hopper_env/Balance-v0", render_mode="rgb_array", episode_length=0.2),
+        str(tmp_path / "videos"),
+        episode_trigger=lambda e: True,
+    )
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, te, tr, _ = env.step(np.zeros(1, np.float32))
+        done = te or tr
+    env.close()
+    assert list((tmp_path / "videos").glob("*.mp4")), "no video written"
+
+
+def test_vector_render_returns_a_list_of_frames() -> None:
+    venv = gym.make_vec(
+        "hopper_env/Balance-v0",
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        render_mode="rgb_array",
+    )
+    venv.reset(seed=0)
+    frames = venv.render()
+    assert isinstance(frames, list) and len(frames) == 3
+    assert all(f.shape == (400, 640, 3) for f in frames)
+
+
+def test_sb3_vecenv_same_step_reset_and_infos() -> None:
+    from hopper_env.sb3 import HopperVecEnv
+
+    venv = HopperVecEnv("hopper_env/Balance-v0", 4, episode_length=0.1)
+    venv.seed(11)
+    obs = venv.reset()
+    assert obs.shape == (4, 12)
+    # same seeds as the Gymnasium vector env
+    g = gym.make_vec(
+        "hopper_env/Balance-v0",
+        num_envs=4,
+        vectorization_mode="vector_entry_point",
+        episode_length=0.1,
+    )
+    g_obs, _ = g.reset(seed=11)
+    np.testing.assert_array_equal(obs, g_obs)
+    for _k in range(25):
+        obs, rewards, dones, infos = venv.step(np.zeros((4, 1), np.float32))
+        assert rewards.dtype == np.float32 and dones.dtype == bool and len(infos) == 4
+    assert dones.all()
+    for i in range(4):
+        assert infos[i]["TimeLimit.truncated"] is True
+        assert infos[i]["terminal_observation"].shape == (12,)
+        assert "recovered" in infos[i]["episode_metrics"]
+    # same-step reset: the returned obs start new episodes (foot back at the origin)
+    assert np.allclose(obs[:, 0], 0.0)
+    assert not np.array_equal(obs, np.stack([inf["terminal_observation"] for inf in infos]))
+
+
+def test_sb3_trains_on_the_rust_batch() -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from hopper_env.sb3 import HopperVecEnv
+
+    venv = VecMonitor(HopperVecEnv("hopper_env/Balance-v0", 4, episode_length=0.2))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=256)
+    pol = hopper_env.AnalyticPolicy(venv)
+    obs = venv.reset()
+    a_model, _ = model.predict(obs, deterministic=True)
+    a_analytic, _ = pol.predict(obs)
+    assert a_model.shape == a_analytic.shape == (4, 1)
