@@ -52,6 +52,7 @@ bench-venv: venv
 bench: build bench-venv ## simulator benchmark against NumPy and MuJoCo (prints figures)
 	cargo run --release -p hopper_core --example integrator_study
 	$(PY) benchmarks/bench_simulator.py
+	$(PY) benchmarks/bench_envs.py
 
 clean: ## remove build outputs and the venv
 	rm -rf target $(VENV)

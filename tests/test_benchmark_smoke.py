@@ -26,3 +26,16 @@ def test_bench_simulator_smoke() -> None:
     rows = [line.split() for line in out.splitlines() if re.match(r"\s+\d+\s+[12]\s", line)]
     assert [(r[0], r[1]) for r in rows] == [("1", "1"), ("1", "2"), ("8", "1"), ("8", "2")], out
     assert all(float(r[2].replace(",", "")) > 0 for r in rows)
+
+
+def test_bench_envs_smoke() -> None:
+    out = subprocess.run(
+        [sys.executable, "benchmarks/bench_envs.py", "--min-time", "0.05", "--sizes", "1", "4"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    ).stdout
+    rows = [line for line in out.splitlines() if line.startswith("hopper_env Balance-v0")]
+    assert len(rows) == 2, out

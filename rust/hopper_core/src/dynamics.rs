@@ -20,8 +20,10 @@ pub struct Trig {
 impl Trig {
     #[inline]
     pub fn new(q1: Real, q2: Real) -> Trig {
-        let (s1, k1) = q1.sin_cos();
-        let (s2, k2) = q2.sin_cos();
+        // libm's fused sincos shares the argument reduction (std calls sin and cos
+        // separately), and being pure Rust it gives the same bits on every platform.
+        let (s1, k1) = libm::sincos(q1);
+        let (s2, k2) = libm::sincos(q2);
         // Angle addition instead of a third sin_cos: cheaper, and exact to rounding.
         Trig { s1, k1, s2, k2, s12: s1 * k2 + k1 * s2, k12: k1 * k2 - s1 * s2 }
     }
@@ -70,23 +72,25 @@ pub fn bias(m: &Model, s: &State) -> Vec4 {
 
 /// Solves `M q̈ = f` by the Schur complement of the `c I` block: two 2x2 solves
 /// instead of a 4x4 factorisation (checked against nalgebra's LU in the tests).
+/// The complement `S = D − AᵀA/c` depends on `q2` only, since the columns of `A`
+/// have lengths and inner product fixed by the link geometry.
 #[inline]
 pub fn solve_mass(m: &Model, t: &Trig, f: &Vec4) -> Vec4 {
-    let (a, d) = blocks(m, t);
     let inv_c = 1.0 / m.c;
-    let f_xy = Vec2::new(f[0], f[1]);
-    let f_q = Vec2::new(f[2], f[3]);
-    let at = a.transpose();
-    let schur = d - at * a * inv_c;
-    let rhs = f_q - at * f_xy * inv_c;
+    // Columns of A: a0 = ∂(c X_G)/∂q1, a1 = ∂(c X_G)/∂q2.
+    let (a00, a10) = (-(m.c4 * t.s1 + m.c5 * t.s12), m.c4 * t.k1 + m.c5 * t.k12);
+    let (a01, a11) = (-m.c5 * t.s12, m.c5 * t.k12);
+    let s11 =
+        m.c1 + m.c2 + 2.0 * m.c3 * t.k2 - (m.c4 * m.c4 + m.c5 * m.c5 + 2.0 * m.c4 * m.c5 * t.k2) * inv_c;
+    let s12 = m.c2 + m.c3 * t.k2 - m.c5 * (m.c4 * t.k2 + m.c5) * inv_c;
+    let s22 = m.c2 - m.c5 * m.c5 * inv_c;
+    let r0 = f[2] - (a00 * f[0] + a10 * f[1]) * inv_c;
+    let r1 = f[3] - (a01 * f[0] + a11 * f[1]) * inv_c;
     // 2x2 SPD: Cramer's rule is exact enough and branch-free.
-    let det = schur[(0, 0)] * schur[(1, 1)] - schur[(0, 1)] * schur[(1, 0)];
-    let qdd = Vec2::new(
-        (schur[(1, 1)] * rhs[0] - schur[(0, 1)] * rhs[1]) / det,
-        (schur[(0, 0)] * rhs[1] - schur[(1, 0)] * rhs[0]) / det,
-    );
-    let xydd = (f_xy - a * qdd) * inv_c;
-    Vec4::new(xydd[0], xydd[1], qdd[0], qdd[1])
+    let inv_det = 1.0 / (s11 * s22 - s12 * s12);
+    let qdd0 = (s22 * r0 - s12 * r1) * inv_det;
+    let qdd1 = (s11 * r1 - s12 * r0) * inv_det;
+    Vec4::new((f[0] - a00 * qdd0 - a01 * qdd1) * inv_c, (f[1] - a10 * qdd0 - a11 * qdd1) * inv_c, qdd0, qdd1)
 }
 
 /// `(M⁻¹)₀₀` and `(M⁻¹)₁₁`: the inverse effective masses of the foot in x and y.

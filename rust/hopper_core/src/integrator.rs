@@ -66,6 +66,15 @@ fn split_count_with(m: &Model, s: &State, t: &Trig, h: Real) -> usize {
     if s[Y] >= 0.0 {
         return 1;
     }
+    // With the lower link's mass at the foot (lc1 = 0, the paper's model) the foot's
+    // effective mass is at least m1 in every direction: a cheap bound that settles
+    // the question in ordinary stance without the exact inverse mass.
+    if m.params.lc1 == 0.0 {
+        let bound = 1.0 / m.params.m1;
+        if stiff_rate(&m.params, s[Y], bound, bound) * h <= RK4_STABLE_LAMBDA_H {
+            return 1;
+        }
+    }
     let (inv_mx, inv_my) = foot_inverse_mass(m, t);
     let lh = stiff_rate(&m.params, s[Y], inv_mx, inv_my) * h;
     if lh <= RK4_STABLE_LAMBDA_H {
