@@ -50,8 +50,10 @@ def main() -> None:
         mj1 = steps_per_second(single, 1, args.min_time, vector=False)
         sync = gym.make_vec("Hopper-v5", num_envs=8, vectorization_mode="sync")
         mj8 = steps_per_second(sync, 8, args.min_time, vector=True)
-        rows += [("MuJoCo Hopper-v5, gym.make", 1, mj1, mj1 * 0.008),
-                 ("MuJoCo Hopper-v5, make_vec sync", 8, mj8, mj8 * 0.008)]
+        rows += [
+            ("MuJoCo Hopper-v5, gym.make", 1, mj1, mj1 * 0.008),
+            ("MuJoCo Hopper-v5, make_vec sync", 8, mj8, mj8 * 0.008),
+        ]
     except Exception as e:  # MuJoCo missing: report ours only
         print(f"MuJoCo Hopper-v5 unavailable ({e}); `make bench` installs it")
         mj1 = float("nan")
