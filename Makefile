@@ -17,7 +17,8 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
 	$(PIP) install --quiet "maturin>=1.7,<2" "numpy>=1.24" "gymnasium>=1.4" "pygame>=2.5" \
-		"stable-baselines3>=2.4" "moviepy>=2" "matplotlib>=3.8" "pytest>=8" "mypy>=1.10" "ruff>=0.6"
+		"stable-baselines3>=2.4" "tensorboard>=2.14" "tqdm" "rich" "pyyaml>=6" "imageio>=2.30" \
+		"moviepy>=2" "matplotlib>=3.8" "pytest>=8" "mypy>=1.10" "ruff>=0.6"
 	touch $(STAMP)
 
 venv: $(STAMP) ## create .venv with the Python tools

@@ -1,0 +1,245 @@
+"""Train an SB3 agent (PPO or SAC) on a hopper_env task, on the Rust batch.
+
+    python training/train.py --algo ppo --env hopper_env/Balance-v0 --total-timesteps 3000000
+    python training/train.py --algo ppo --env hopper_env/Hop-v0 --residual 0.5
+
+Reads top to bottom: arguments, resolved config (YAML keyed by env id, merged with
+`default`, then command-line overrides), the vectorised env (hopper_env's SB3
+VecEnv over the Rust batch, optionally residual on the analytic controller and
+normalised), callbacks (periodic evaluation, checkpoints, wall-time split between
+the environment and the learner), then `learn`. Each run folder holds
+`config.yaml` (everything needed to reproduce it), TensorBoard logs, evaluations,
+checkpoints, `final_model.zip` and `timing.json`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+@dataclass
+class Args:
+    """Command-line arguments; every field is saved in the run's config.yaml."""
+
+    algo: str = "ppo"
+    """ppo or sac"""
+    env: str = "hopper_env/Balance-v0"
+    """environment id (hopper_env/Balance-v0 or hopper_env/Hop-v0)"""
+    total_timesteps: int | None = None
+    """override the YAML budget (env steps summed over the envs)"""
+    seed: int = 0
+    """seeds the envs, the network initialisation and SB3"""
+    residual: float = 0.0
+    """> 0: residual policy on top of the analytic controller, with this action scale"""
+    n_envs: int | None = None
+    """override the YAML number of envs"""
+    eval_freq: int = 50_000
+    """evaluate every this many env steps (summed over envs)"""
+    eval_episodes: int = 20
+    checkpoint_freq: int = 500_000
+    run_dir: str = "runs"
+    """runs are written to RUN_DIR/<env>_<algo>[_residual]_<seed>"""
+    run_name: str | None = None
+    threads: int = 2
+    """torch CPU threads (the machine has 2 cores)"""
+    progress_bar: bool = True
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    """extra YAML overrides, e.g. --hp learning_rate=1e-4"""
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    d = Args()
+    ap.add_argument("--algo", default=d.algo, choices=["ppo", "sac"])
+    ap.add_argument("--env", default=d.env)
+    ap.add_argument("--total-timesteps", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=d.seed)
+    ap.add_argument("--residual", type=float, default=d.residual)
+    ap.add_argument("--n-envs", type=int, default=None)
+    ap.add_argument("--eval-freq", type=int, default=d.eval_freq)
+    ap.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
+    ap.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq)
+    ap.add_argument("--run-dir", default=d.run_dir)
+    ap.add_argument("--run-name", default=None)
+    ap.add_argument("--threads", type=int, default=d.threads)
+    ap.add_argument("--no-progress-bar", action="store_true")
+    ap.add_argument(
+        "--hp", action="append", default=[], metavar="KEY=VALUE", help="hyperparameter override (YAML value)"
+    )
+    a = ap.parse_args(argv)
+    hp = {}
+    for item in a.hp:
+        key, _, value = item.partition("=")
+        hp[key] = yaml.safe_load(value)
+    return Args(
+        a.algo,
+        a.env,
+        a.total_timesteps,
+        a.seed,
+        a.residual,
+        a.n_envs,
+        a.eval_freq,
+        a.eval_episodes,
+        a.checkpoint_freq,
+        a.run_dir,
+        a.run_name,
+        a.threads,
+        not a.no_progress_bar,
+        hp,
+    )
+
+
+def resolve_config(args: Args) -> dict[str, Any]:
+    """YAML defaults for the env id, then command-line overrides."""
+    table = yaml.safe_load((Path(__file__).parent / "hyperparams" / f"{args.algo}.yml").read_text())
+    if args.env not in table:
+        raise SystemExit(f"no hyperparameters for {args.env} in {args.algo}.yml")
+    cfg = {**table["default"], **table[args.env], **args.hyperparams}
+    if args.total_timesteps is not None:
+        cfg["total_timesteps"] = args.total_timesteps
+    if args.n_envs is not None:
+        cfg["n_envs"] = args.n_envs
+    return cfg
+
+
+class TimingCallback:
+    """Splits the learner's wall time into environment stepping and everything else."""
+
+    def __init__(self, venv: Any) -> None:
+        self.env_time = 0.0
+        self.steps = 0
+        inner = venv
+        while hasattr(inner, "venv"):
+            inner = inner.venv
+        original = inner.step_wait
+        n = inner.num_envs
+
+        def timed_step_wait():
+            t = time.perf_counter()
+            out = original()
+            self.env_time += time.perf_counter() - t
+            self.steps += n
+            return out
+
+        inner.step_wait = timed_step_wait
+
+
+def main(argv: list[str] | None = None) -> Path:
+    args = parse_args(argv)
+    cfg = resolve_config(args)
+
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    import hopper_env  # noqa: F401
+    from hopper_env.sb3 import HopperVecEnv
+    from residual import ResidualVecEnv
+
+    torch.set_num_threads(args.threads)
+    name = args.run_name or (
+        f"{args.env.split('/')[-1]}_{args.algo}{'_residual' if args.residual else ''}_{args.seed}"
+    )
+    run = Path(args.run_dir) / name
+    run.mkdir(parents=True, exist_ok=True)
+    (run / "config.yaml").write_text(yaml.safe_dump({"args": asdict(args), "hyperparams": cfg}))
+
+    def make_env(n: int, seed: int):
+        venv = HopperVecEnv(args.env, n, **cfg.get("env_kwargs", {}))
+        venv.seed(seed)
+        if args.residual > 0:
+            venv = ResidualVecEnv(venv, scale=args.residual)
+        return VecMonitor(venv)
+
+    venv = make_env(int(cfg["n_envs"]), args.seed)
+    eval_env = make_env(4, args.seed + 10_000)
+    if cfg.get("normalize"):
+        venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99))
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+    timing = TimingCallback(venv)
+
+    algo_kwargs = {
+        k: v
+        for k, v in cfg.items()
+        if k not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs")
+    }
+    if isinstance(algo_kwargs.get("policy_kwargs"), str):
+        algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict})  # noqa: S307
+    Algo = {"ppo": PPO, "sac": SAC}[args.algo]
+    model = Algo(
+        cfg["policy"],
+        venv,
+        seed=args.seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(run / "tb"),
+        **algo_kwargs,
+    )
+
+    n = int(cfg["n_envs"])
+    callbacks = [
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=args.eval_episodes,
+            eval_freq=max(args.eval_freq // n, 1),
+            log_path=str(run / "eval"),
+            best_model_save_path=str(run / "best"),
+            deterministic=True,
+            verbose=0,
+        ),
+        CheckpointCallback(
+            save_freq=max(args.checkpoint_freq // n, 1),
+            save_path=str(run / "checkpoints"),
+            name_prefix="model",
+            save_vecnormalize=True,
+        ),
+    ]
+    if isinstance(eval_env, VecNormalize):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class SyncNormalize(BaseCallback):
+            def _on_step(self) -> bool:
+                eval_env.obs_rms = venv.obs_rms
+                return True
+
+        callbacks.insert(0, SyncNormalize())
+
+    start = time.perf_counter()
+    model.learn(
+        total_timesteps=int(cfg["total_timesteps"]), callback=callbacks, progress_bar=args.progress_bar
+    )
+    wall = time.perf_counter() - start
+    model.save(run / "final_model.zip")
+    if isinstance(venv, VecNormalize):
+        venv.save(str(run / "vecnormalize.pkl"))
+    stats = {
+        "wall_time_s": wall,
+        "env_steps": timing.steps,
+        "env_steps_per_s": timing.steps / wall,
+        "env_time_s": timing.env_time,
+        "env_share": timing.env_time / wall,
+        "threads": args.threads,
+        "cpu_count": os.cpu_count(),
+    }
+    (run / "timing.json").write_text(json.dumps(stats, indent=2))
+    print(json.dumps(stats, indent=2))
+    print(f"run written to {run}")
+    return run
+
+
+if __name__ == "__main__":
+    main()
