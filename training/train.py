@@ -15,7 +15,6 @@ checkpoints, `final_model.zip` and `timing.json`.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import os
 import sys
@@ -24,7 +23,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -142,13 +140,13 @@ def main(argv: list[str] | None = None) -> Path:
     cfg = resolve_config(args)
 
     import torch
+    from residual import ResidualVecEnv
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import hopper_env  # noqa: F401
     from hopper_env.sb3 import HopperVecEnv
-    from residual import ResidualVecEnv
 
     torch.set_num_threads(args.threads)
     name = args.run_name or (
@@ -178,7 +176,7 @@ def main(argv: list[str] | None = None) -> Path:
         if k not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs")
     }
     if isinstance(algo_kwargs.get("policy_kwargs"), str):
-        algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict})  # noqa: S307
+        algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict})
     Algo = {"ppo": PPO, "sac": SAC}[args.algo]
     model = Algo(
         cfg["policy"],
