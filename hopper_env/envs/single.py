@@ -71,6 +71,7 @@ _ARGS_DOC = """
     | `params` | `hopper_env.Params` | paper values | nominal physics parameters |
     | `mu` | float or (low, high) | 0.4 | friction coefficient, drawn per episode from the range |
     | `mass_scale` | float | 0.0 | m1 and m2 (and I2) scaled per episode by U(1 − s, 1 + s) |
+    | `mass_factor` | float | 1.0 | fixed factor on the true masses (model mismatch: X, L in the observation use the nominal masses) |
     | `noise_pos` | float | 0.0 | sensor noise std on x, y, q1, q2 [m, rad] |
     | `noise_vel` | float | 0.0 | sensor noise std on the rates [m/s, rad/s] |
     | `q2_range` | (float, float) | (−1.2, 0.6) | Balance: target knee angle range [rad] |

@@ -70,6 +70,9 @@ pub struct TaskConfig {
     pub mu_range: (Real, Real),
     /// Masses m1, m2 (and I2 with m2) scaled per episode by a factor from 1 ± this.
     pub mass_scale: Real,
+    /// Fixed factor on the true masses (m1, m2, I2): the robot is heavier or lighter
+    /// than the nominal model that observations and controllers use.
+    pub mass_factor: Real,
     /// Gaussian sensor noise std on positions/angles [m, rad] and on rates [m/s, rad/s].
     pub noise_pos: Real,
     pub noise_vel: Real,
@@ -103,6 +106,7 @@ impl TaskConfig {
             max_steps: 1250,
             mu_range: (0.4, 0.4),
             mass_scale: 0.0,
+            mass_factor: 1.0,
             noise_pos: 0.0,
             noise_vel: 0.0,
             q2_range: (-1.2, 0.6),
@@ -180,6 +184,9 @@ impl TaskConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(name, format!("must be finite and non-negative, got {v}"));
             }
+        }
+        if !(self.mass_factor.is_finite() && self.mass_factor > 0.0) {
+            return bad("mass_factor", format!("must be positive, got {}", self.mass_factor));
         }
         if self.mass_scale >= 1.0 {
             return bad("mass_scale", format!("must be below 1, got {}", self.mass_scale));
@@ -432,6 +439,9 @@ fn reset_env(cfg: &TaskConfig, env: &mut Env, target: Option<Real>) {
     let rng = &mut env.rng;
     // Per-episode physical parameters.
     let mut p = cfg.params;
+    p.m1 *= cfg.mass_factor;
+    p.m2 *= cfg.mass_factor;
+    p.i2 *= cfg.mass_factor;
     if cfg.mass_scale > 0.0 {
         let s1 = uniform(rng, (1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale));
         let s2 = uniform(rng, (1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale));

@@ -65,6 +65,7 @@ fn config_from(kind: TaskKind, options: Option<&Bound<'_, PyDict>>) -> PyResult<
             }
             "mu" => c.mu_range = range_of(&v, "mu")?,
             "mass_scale" => c.mass_scale = f(&v)?,
+            "mass_factor" => c.mass_factor = f(&v)?,
             "noise_pos" => c.noise_pos = f(&v)?,
             "noise_vel" => c.noise_vel = f(&v)?,
             "q2_range" => c.q2_range = range_of(&v, "q2_range")?,
@@ -193,6 +194,7 @@ impl PyTaskBatch {
         d.set_item("max_episode_steps", c.max_steps)?;
         d.set_item("mu", c.mu_range)?;
         d.set_item("mass_scale", c.mass_scale)?;
+        d.set_item("mass_factor", c.mass_factor)?;
         d.set_item("noise_pos", c.noise_pos)?;
         d.set_item("noise_vel", c.noise_vel)?;
         d.set_item("q2_range", c.q2_range)?;

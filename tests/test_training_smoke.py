@@ -1,0 +1,108 @@
+"""The training and comparison scripts run end to end with tiny budgets."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+pytest.importorskip("stable_baselines3")
+
+TINY = [
+    "--total-timesteps",
+    "512",
+    "--n-envs",
+    "2",
+    "--eval-freq",
+    "256",
+    "--eval-episodes",
+    "1",
+    "--checkpoint-freq",
+    "512",
+    "--no-progress-bar",
+    "--threads",
+    "1",
+]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    from training import train
+
+    out = tmp_path_factory.mktemp("runs")
+    ppo = ["--hp", "n_steps=128", "--hp", "batch_size=64", "--hp", "n_epochs=1"]
+    return {
+        "ppo": train.main(
+            ["--algo", "ppo", "--env", "hopper_env/Balance-v0", "--run-dir", str(out), *TINY, *ppo]
+        ),
+        "sac": train.main(
+            [
+                "--algo",
+                "sac",
+                "--env",
+                "hopper_env/Balance-v0",
+                "--run-dir",
+                str(out),
+                *TINY,
+                "--hp",
+                "learning_starts=100",
+                "--hp",
+                "buffer_size=1000",
+            ]
+        ),
+        "residual": train.main(
+            [
+                "--algo",
+                "ppo",
+                "--env",
+                "hopper_env/Hop-v0",
+                "--residual",
+                "0.3",
+                "--run-dir",
+                str(out),
+                *TINY,
+                *ppo,
+            ]
+        ),
+    }
+
+
+def test_training_runs_write_a_reproducible_run_folder(runs: dict[str, Path]) -> None:
+    for algo, run in runs.items():
+        cfg = yaml.safe_load((run / "config.yaml").read_text())
+        assert cfg["args"]["seed"] == 0 and cfg["hyperparams"]["total_timesteps"] == 512, algo
+        assert (run / "final_model.zip").exists(), algo
+        assert list((run / "tb").iterdir()), f"{algo}: no TensorBoard logs"
+        assert (run / "eval" / "evaluations.npz").exists(), algo
+        assert list((run / "checkpoints").glob("*.zip")), algo
+        timing = json.loads((run / "timing.json").read_text())
+        assert timing["env_steps"] >= 512 and 0 < timing["env_share"] < 1, algo
+    assert (runs["ppo"] / "vecnormalize.pkl").exists()
+    assert yaml.safe_load((runs["residual"] / "config.yaml").read_text())["args"]["residual"] == 0.3
+
+
+def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Path) -> None:
+    from training import compare
+
+    text = compare.main(
+        [
+            "--models",
+            str(runs["ppo"] / "final_model.zip"),
+            str(runs["residual"] / "final_model.zip"),
+            "--episodes",
+            "2",
+            "--quick",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    report = (tmp_path / "report.md").read_text()
+    assert "| analytic |" in text and "Balance-v0_ppo_0" in text
+    assert "Hop-v0_ppo_residual_0" in report and "### friction µ" in report
+    assert list(tmp_path.glob("*.png")) and list(tmp_path.glob("hop_*.gif"))

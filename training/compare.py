@@ -1,0 +1,338 @@
+"""Compare policies on the same seeded episodes: trained SB3 models and the analytic controller.
+
+    python -m training.compare                       # the shipped models in training/models/
+    python -m training.compare --models runs/Balance-v0_ppo_0/final_model.zip --out report/
+
+For each task (Balance, Hop) and each condition (nominal, then robustness sweeps
+over friction µ 0.2–0.8, sensor noise, pushes, ±20 % mass mismatch and lower
+control rates) every policy runs the same seeded episodes. Writes a Markdown
+report (`report.md`) with the tables, PNG plots, and a GIF of each policy's hop,
+and prints the nominal table.
+
+A model is an SB3 `.zip` saved by `training/train.py`; its run folder (the zip's
+folder or its parent) supplies `config.yaml` (algorithm, task, residual scale)
+and `vecnormalize.pkl` when the run normalised observations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+HOP_LENGTHS = [0.3, 0.4, 0.5, 0.6, 0.7]
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+
+
+@dataclass
+class Condition:
+    """One evaluation setting: env options on top of the task's defaults."""
+
+    sweep: str
+    label: str
+    options: dict[str, Any]
+
+
+def conditions(quick: bool) -> list[Condition]:
+    out = [Condition("nominal", "nominal", {})]
+    if quick:
+        return [*out, Condition("friction µ", "0.2", {"mu": 0.2})]
+    out += [Condition("friction µ", f"{mu}", {"mu": mu}) for mu in (0.2, 0.3, 0.6, 0.8)]
+    out += [
+        Condition("sensor noise", f"{p:g} rad / {v:g} rad/s", {"noise_pos": p, "noise_vel": v})
+        for p, v in ((0.002, 0.02), (0.005, 0.05), (0.01, 0.1))
+    ]
+    out += [Condition("mass mismatch", f"m × {s}", {"mass_factor": s}) for s in (0.8, 1.2)]
+    out += [Condition("control rate", f"{r:g} Hz", {"control_rate": r}) for r in (125.0, 100.0, 50.0)]
+    return out
+
+
+def task_conditions(task: str, quick: bool) -> list[Condition]:
+    conds = conditions(quick)
+    if task == "balance" and not quick:
+        conds += [Condition("pushes", f"{r:g}/s", {"push_rate": r}) for r in (0.5, 1.0)]
+    return conds
+
+
+# --- policies -----------------------------------------------------------------------------------
+
+
+class Policy:
+    """Something that acts in a hopper SB3 VecEnv."""
+
+    name: str
+    task: str | None = None
+
+    def bind(self, venv: Any) -> None:  # called once per evaluation env
+        pass
+
+    def act(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class Analytic(Policy):
+    def __init__(self) -> None:
+        self.name = "analytic"
+
+    def bind(self, venv: Any) -> None:
+        from hopper_env import AnalyticPolicy
+
+        self.policy = AnalyticPolicy(venv)
+
+    def act(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+        return self.policy.predict(obs, episode_start=episode_start)[0]
+
+
+class Trained(Policy):
+    def __init__(self, path: Path) -> None:
+        from stable_baselines3 import PPO, SAC
+
+        self.path = path
+        run = path.parent if (path.parent / "config.yaml").exists() else path.parent.parent
+        cfg = yaml.safe_load((run / "config.yaml").read_text())
+        args = cfg["args"]
+        self.algo = args["algo"]
+        self.residual = float(args.get("residual", 0.0))
+        self.task = "balance" if "Balance" in args["env"] else "hop"
+        self.name = run.name if path.name == "final_model.zip" else f"{run.name}/{path.stem}"
+        self.model = {"ppo": PPO, "sac": SAC}[self.algo].load(path, device="cpu")
+        self.norm = run / "vecnormalize.pkl"
+
+    def bind(self, venv: Any) -> None:
+        self.obs_rms = None
+        if self.norm.exists():
+            import pickle
+
+            with open(self.norm, "rb") as f:
+                vn = pickle.load(f)
+            self.obs_rms, self.clip, self.eps = vn.obs_rms, vn.clip_obs, vn.epsilon
+        self.base = None
+        if self.residual > 0:
+            from hopper_env import AnalyticPolicy
+
+            self.base = AnalyticPolicy(venv)
+
+    def act(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
+        o = obs
+        if self.obs_rms is not None:
+            o = np.clip(
+                (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.eps), -self.clip, self.clip
+            )
+        a, _ = self.model.predict(o.astype(np.float32), deterministic=True)
+        if self.base is not None:
+            base, _ = self.base.predict(obs, episode_start=episode_start)
+            a = np.clip(base + self.residual * a, -1.0, 1.0)
+        return a
+
+
+def load_policies(models: list[Path]) -> list[Policy]:
+    return [Analytic()] + [Trained(p) for p in models]
+
+
+# --- evaluation ---------------------------------------------------------------------------------
+
+
+def evaluate(policy: Policy, task: str, cond: Condition, episodes: int, seed: int) -> dict[str, np.ndarray]:
+    """Runs `episodes` seeded episodes (one per env, all in one batch) and returns their metrics."""
+    from hopper_env.sb3 import HopperVecEnv
+
+    opts = dict(cond.options)
+    targets: list[float | None] = [None] * episodes
+    if task == "hop":
+        targets = [HOP_LENGTHS[i % len(HOP_LENGTHS)] for i in range(episodes)]
+    venv = HopperVecEnv(f"hopper_env/{task.capitalize()}-v0", episodes, **opts)
+    policy.bind(venv)
+    venv.seed(seed)
+    venv.set_options([{"target": t} if t is not None else {} for t in targets])
+    obs = venv.reset()
+    start = np.ones(episodes, bool)
+    metrics: list[dict[str, Any] | None] = [None] * episodes
+    while any(m is None for m in metrics):
+        actions = policy.act(obs, start)
+        obs, _, dones, infos = venv.step(actions)
+        start = dones.copy()
+        for i in np.flatnonzero(dones):
+            if metrics[i] is None:
+                metrics[i] = infos[i]["episode_metrics"]
+    out = {k: np.array([m[k] for m in metrics], dtype=float) for k in metrics[0]}  # type: ignore[index]
+    out["target"] = np.array([np.nan if t is None else t for t in targets])
+    return out
+
+
+def summarise(task: str, m: dict[str, np.ndarray]) -> dict[str, float]:
+    med = lambda k: float(np.nanmedian(m[k])) if np.isfinite(m[k]).any() else math.nan  # noqa: E731
+    s = {
+        "success": float(np.mean(m["success"])),
+        "peak_torque": med("peak_torque"),
+        "energy": med("energy_used"),
+    }
+    if task == "balance":
+        s |= {"time_to_recovery": med("time_to_recovery"), "max_slip_mm": 1e3 * med("max_slip_distance")}
+    else:
+        ok = m["success"] > 0
+        err = np.abs(m["hop_error"][ok])
+        s |= {
+            "hop_error_median_cm": 100 * float(np.median(err)) if ok.any() else math.nan,
+            "hop_error_p90_cm": 100 * float(np.percentile(err, 90)) if ok.any() else math.nan,
+            "slip_liftoff_mm": 1e3 * med("slip_liftoff"),
+            "slip_landing_mm": 1e3 * med("slip_landing"),
+            "time_to_rebalance": med("time_to_rebalance"),
+        }
+        for length in HOP_LENGTHS:
+            sel = np.isclose(m["target"], length)
+            s[f"success@{length}"] = float(np.mean(m["success"][sel])) if sel.any() else math.nan
+    return s
+
+
+def fmt(v: float, pct: bool = False) -> str:
+    if isinstance(v, float) and math.isnan(v):
+        return "—"
+    return f"{100 * v:.0f} %" if pct else f"{v:.3g}"
+
+
+def table(task: str, rows: list[tuple[str, dict[str, float]]]) -> str:
+    if task == "balance":
+        cols = [
+            ("success", "recovered", True),
+            ("time_to_recovery", "time to recovery [s]", False),
+            ("max_slip_mm", "max slip [mm]", False),
+            ("peak_torque", "peak τ [N m]", False),
+            ("energy", "energy [J]", False),
+        ]
+    else:
+        cols = [("success", "success", True)] + [(f"success@{x}", f"@{x} m", True) for x in HOP_LENGTHS]
+        cols += [
+            ("hop_error_median_cm", "hop error median [cm]", False),
+            ("hop_error_p90_cm", "hop error p90 [cm]", False),
+            ("slip_liftoff_mm", "slip lift-off [mm]", False),
+            ("slip_landing_mm", "slip landing [mm]", False),
+            ("time_to_rebalance", "rebalance [s]", False),
+            ("peak_torque", "peak τ [N m]", False),
+            ("energy", "energy [J]", False),
+        ]
+    head = "| policy | " + " | ".join(c[1] for c in cols) + " |"
+    sep = "|---" * (len(cols) + 1) + "|"
+    body = [f"| {name} | " + " | ".join(fmt(s[c[0]], c[2]) for c in cols) + " |" for name, s in rows]
+    return "\n".join([head, sep, *body])
+
+
+def hop_gif(policy: Policy, out: Path, length: float = 0.5, seed: int = 0) -> Path | None:
+    """Renders one hop of `policy` to a GIF."""
+    import imageio.v2 as imageio
+
+    from hopper_env.sb3 import HopperVecEnv
+
+    venv = HopperVecEnv("hopper_env/Hop-v0", 1)
+    policy.bind(venv)
+    venv.seed(seed)
+    venv.set_options([{"target": length}])
+    obs = venv.reset()
+    start = np.ones(1, bool)
+    frames = []
+    for k in range(3000):
+        if k % 10 == 0:  # 25 frames per second of simulated time
+            frames.append(venv.get_images()[0])
+        obs, _, dones, _ = venv.step(policy.act(obs, start))
+        start = dones
+        if dones[0]:
+            break
+    path = out / f"hop_{policy.name.replace('/', '_')}.gif"
+    imageio.mimsave(path, frames[::2], duration=0.08, loop=0)
+    return path
+
+
+def main(argv: list[str] | None = None) -> str:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument(
+        "--models",
+        type=Path,
+        nargs="*",
+        default=None,
+        help="SB3 .zip models (default: every training/models/*/final_model.zip)",
+    )
+    ap.add_argument("--out", type=Path, default=Path("docs/comparison"))
+    ap.add_argument("--episodes", type=int, default=50, help="episodes per policy and condition")
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--quick", action="store_true", help="nominal and one sweep point only")
+    ap.add_argument("--no-gif", action="store_true")
+    args = ap.parse_args(argv)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    models = args.models if args.models is not None else sorted(MODELS_DIR.glob("*/final_model.zip"))
+    policies = load_policies(models)
+    args.out.mkdir(parents=True, exist_ok=True)
+    report = [
+        "# hopper_env: trained policies against the analytic controller",
+        "",
+        f"Command: `python -m training.compare {' '.join(argv or sys.argv[1:])}`",
+        "",
+        f"{args.episodes} seeded episodes per policy and condition (seeds {args.seed}…), "
+        "the same episodes for every policy. Hop targets cycle through "
+        f"{HOP_LENGTHS} m.",
+        "",
+    ]
+    printed = []
+    for task in ("balance", "hop"):
+        pols = [p for p in policies if p.task in (None, task)]
+        results: dict[str, list[tuple[Condition, str, dict[str, float]]]] = {}
+        for cond in task_conditions(task, args.quick):
+            for p in pols:
+                m = evaluate(p, task, cond, args.episodes, args.seed)
+                results.setdefault(cond.sweep, []).append((cond, p.name, summarise(task, m)))
+        report += [f"## {task.capitalize()}-v0", ""]
+        for sweep, rows in results.items():
+            report += [f"### {sweep}", ""]
+            by_label: dict[str, list[tuple[str, dict[str, float]]]] = {}
+            for cond, name, s in rows:
+                by_label.setdefault(cond.label, []).append((name, s))
+            for label, lrows in by_label.items():
+                if sweep != "nominal":
+                    report += [f"**{label}**", ""]
+                t = table(task, lrows)
+                report += [t, ""]
+                if sweep == "nominal":
+                    printed.append(f"{task.capitalize()}-v0 (nominal)\n{t}")
+            if sweep != "nominal":
+                fig, ax = plt.subplots(figsize=(6, 3.2))
+                labels = list(by_label)
+                for name in [p.name for p in pols]:
+                    ys = [next(s["success"] for n, s in by_label[lb] if n == name) for lb in labels]
+                    ax.plot(labels, ys, "o-", label=name)
+                ax.set_ylim(-0.05, 1.05)
+                ax.set_ylabel("success rate")
+                ax.set_title(f"{task.capitalize()}-v0: {sweep}")
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=7)
+                fig.tight_layout()
+                png = f"{task}_{sweep.split()[0].replace('µ', 'mu')}.png"
+                fig.savefig(args.out / png, dpi=100)
+                plt.close(fig)
+                report += [f"![{task} {sweep}]({png})", ""]
+    if not args.no_gif:
+        report += ["## One hop of each policy (0.5 m)", ""]
+        for p in policies:
+            if p.task in (None, "hop"):
+                gif = hop_gif(p, args.out)
+                if gif is not None:
+                    report += [f"**{p.name}**: ![{p.name}]({gif.name})", ""]
+    (args.out / "report.md").write_text("\n".join(report) + "\n")
+    text = "\n\n".join(printed)
+    print(text)
+    print(f"\nreport written to {args.out / 'report.md'}")
+    return text
+
+
+if __name__ == "__main__":
+    main()
