@@ -26,8 +26,20 @@ venv: $(STAMP) ## create .venv with the Python tools
 build: venv ## build the Rust extension (release) into the venv
 	$(VENV)/bin/maturin develop --release --quiet
 
-demo: build ## main job: drop the hopper, hold it upright, print the settled contact
+compare: build ## main job: shipped trained models against the analytic controller (table + docs/comparison/report.md)
+	$(PY) -m training.compare --out docs/comparison
+
+demo: build ## drop the hopper, hold it upright, print the settled contact
 	$(PY) -m hopper_env.demo
+
+train-balance: build ## train the shipped Balance agent (PPO, about 15 min on 2 cores)
+	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --total-timesteps 2000000
+
+train-hop-residual: build ## train the shipped residual Hop agent (PPO on top of the analytic controller)
+	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --residual 0.3 --total-timesteps 1000000
+
+train-hop-scratch: build ## train a Hop agent from scratch (PPO)
+	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --total-timesteps 1000000
 
 paper: build ## regenerate the paper's figures and numbers into docs/figures
 	$(PY) -m hopper_env.paper docs/figures
@@ -58,4 +70,4 @@ bench: build bench-venv ## simulator benchmark against NumPy and MuJoCo (prints 
 clean: ## remove build outputs and the venv
 	rm -rf target $(VENV)
 
-.PHONY: help venv build demo paper test-rust test-python lint test bench-venv bench clean
+.PHONY: help venv build compare demo train-balance train-hop-residual train-hop-scratch paper test-rust test-python lint test bench-venv bench clean

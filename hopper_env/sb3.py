@@ -34,7 +34,8 @@ class HopperVecEnv(VecEnv):
     Each ending step returns the next episode's first observation; the final one is
     in that env's `info["terminal_observation"]`, `info["TimeLimit.truncated"]` says
     whether the episode was cut by the time limit, and the episode metrics of the
-    task (see the Gymnasium env docstrings) are in `info["episode_metrics"]`. Options
+    task (see the Gymnasium env docstrings) are in `info["episode_metrics"]`, with
+    `info["is_success"]` for SB3's evaluation callbacks. Options
     are those of the Gymnasium envs.
     """
 
@@ -87,7 +88,9 @@ class HopperVecEnv(VecEnv):
             if b.ended[i]:
                 info["terminal_observation"] = b.final_obs[i].copy()
                 info["TimeLimit.truncated"] = bool(b.truncated[i] and not b.terminated[i])
-                info["episode_metrics"] = {k: metric_value(k, b.metrics[i, j]) for j, k in enumerate(METRICS)}
+                metrics = {k: metric_value(k, b.metrics[i, j]) for j, k in enumerate(METRICS)}
+                info["episode_metrics"] = metrics
+                info["is_success"] = metrics["success"]  # SB3's EvalCallback logs success rates
             infos.append(info)
         dones = b.terminated | b.truncated
         return b.obs.copy(), b.reward.astype(np.float32), dones.copy(), infos

@@ -81,7 +81,13 @@ def parse_args(argv: list[str] | None = None) -> Args:
     hp = {}
     for item in a.hp:
         key, _, value = item.partition("=")
-        hp[key] = yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
+        if isinstance(parsed, str):  # YAML 1.1 reads "1e-3" as a string
+            try:
+                parsed = float(parsed)
+            except ValueError:
+                pass
+        hp[key] = parsed
     return Args(
         a.algo,
         a.env,
