@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -48,6 +49,7 @@ class AnalyticPolicy:
         self.landing_q2 = landing_q2
         self._ctrl: AnalyticController | None = None
         self._targets = np.zeros(0)
+        self.unplannable: set[float] = set()
 
     def reset(self) -> None:
         """Forget every env's phase: the next call starts new episodes."""
@@ -58,7 +60,15 @@ class AnalyticPolicy:
         if self.task == "balance":
             self._ctrl.set_balance(float(target), indices=[i])
         else:
-            self._ctrl.set_hop(float(target), landing_q2=self.landing_q2, indices=[i])
+            try:
+                self._ctrl.set_hop(float(target), landing_q2=self.landing_q2, indices=[i])
+            except ValueError as e:
+                # No plan lands this hop at this control rate / torque limit: stay
+                # balanced (the episode then fails), and say so once per target.
+                if float(target) not in self.unplannable:
+                    warnings.warn(f"AnalyticPolicy: {e}; balancing instead", stacklevel=3)
+                    self.unplannable.add(float(target))
+                self._ctrl.set_balance(0.0, indices=[i])
         self._targets[i] = target
 
     def predict(

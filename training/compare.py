@@ -158,7 +158,9 @@ def evaluate(policy: Policy, task: str, cond: Condition, episodes: int, seed: in
     while any(m is None for m in metrics):
         actions = policy.act(obs, start)
         obs, _, dones, infos = venv.step(actions)
-        start = dones.copy()
+        # Only each env's first episode counts: never restart a policy on the (random)
+        # episodes that follow, which would also make the analytic one plan new hops.
+        start[:] = False
         for i in np.flatnonzero(dones):
             if metrics[i] is None:
                 metrics[i] = infos[i]["episode_metrics"]
@@ -171,6 +173,7 @@ def summarise(task: str, m: dict[str, np.ndarray]) -> dict[str, float]:
     med = lambda k: float(np.nanmedian(m[k])) if np.isfinite(m[k]).any() else math.nan  # noqa: E731
     s = {
         "success": float(np.mean(m["success"])),
+        "fell": float(np.mean(m["fell"])),
         "peak_torque": med("peak_torque"),
         "energy": med("energy_used"),
     }
@@ -202,13 +205,15 @@ def table(task: str, rows: list[tuple[str, dict[str, float]]]) -> str:
     if task == "balance":
         cols = [
             ("success", "recovered", True),
+            ("fell", "fell", True),
             ("time_to_recovery", "time to recovery [s]", False),
             ("max_slip_mm", "max slip [mm]", False),
             ("peak_torque", "peak τ [N m]", False),
             ("energy", "energy [J]", False),
         ]
     else:
-        cols = [("success", "success", True)] + [(f"success@{x}", f"@{x} m", True) for x in HOP_LENGTHS]
+        cols = [("success", "success", True), ("fell", "fell", True)]
+        cols += [(f"success@{x}", f"@{x} m", True) for x in HOP_LENGTHS]
         cols += [
             ("hop_error_median_cm", "hop error median [cm]", False),
             ("hop_error_p90_cm", "hop error p90 [cm]", False),

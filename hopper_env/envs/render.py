@@ -26,6 +26,7 @@ class Renderer:
             raise ValueError(f"render_mode must be 'rgb_array' or 'human', got {mode!r}")
         if mode == "rgb_array":
             os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+        os.environ.setdefault("SDL_AUDIODRIVER", "dummy")  # no sound card needed
         import pygame
 
         self.pg = pygame

@@ -81,7 +81,7 @@ _ARGS_DOC = """
     | `push_impulse` | (float, float) | (2, 6) | Balance: push impulse magnitude range, random sign [N s] |
     | `hop_range` | (float, float) | (0.3, 0.7) | Hop: target hop length range [m] |
     | `balanced_tol` | float | 0.01 | ‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖ that counts as balanced |
-    | `w_error`, `w_torque` | float | 1.0, 0.01 | reward weights |
+    | `w_alive`, `w_error`, `w_torque` | float | Balance 1, 1, 0.01; Hop 0, 0.01, 0.01 | reward weights |
     | `fall_penalty`, `success_bonus` | float | 100, 100 | terminal rewards |
     | `dt` | float | 2.5e-4 | physics step [s] |
 
@@ -196,8 +196,8 @@ class BalanceEnv(HopperEnv):
     ## Rewards
 
     `reward = reward_alive + reward_error + reward_torque + reward_terminal`, each term
-    also in `info`: `reward_alive` = 1 per step (0 on the falling step); `reward_error`
-    = −w_error ‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖²; `reward_torque` = −w_torque a²;
+    also in `info`: `reward_alive` = w_alive (1) per step (0 on the falling step);
+    `reward_error` = −w_error ‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖²; `reward_torque` = −w_torque a²;
     `reward_terminal` = −fall_penalty when the episode terminates by a fall or a
     diverged simulation.
 
@@ -251,10 +251,12 @@ class HopEnv(HopperEnv):
     ## Rewards
 
     `reward = reward_alive + reward_error + reward_torque + reward_terminal`, each term
-    also in `info`: `reward_alive` = 1 per step (0 on the falling step);
-    `reward_error` = −w_error |x − LH| (foot distance still to go); `reward_torque` =
-    −w_torque a²; `reward_terminal` = success_bonus (1 − min(1, |hop error| / 0.1 m))
-    on success, −fall_penalty on a fall or a diverged simulation.
+    also in `info`: `reward_alive` = w_alive per step (default 0: success ends the
+    episode, so a survival bonus would pay for not hopping); `reward_error` =
+    −w_error |x − LH| (foot distance still to go; standing still for a whole
+    episode costs about 15); `reward_torque` = −w_torque a²; `reward_terminal` =
+    success_bonus (1 − min(1, |hop error| / 0.1 m)) on success, −fall_penalty on a
+    fall or a diverged simulation.
 
     ## Starting State
 

@@ -88,7 +88,10 @@ pub struct TaskConfig {
     pub hop_range: (Real, Real),
     /// State-error norm ‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖ that counts as balanced.
     pub balanced_tol: Real,
-    /// Reward weights.
+    /// Reward weights. Hop has no survival bonus: success ends its episodes, and a
+    /// bonus per step would make standing still worth more than landing (a first
+    /// residual agent learned exactly that).
+    pub w_alive: Real,
     pub w_error: Real,
     pub w_torque: Real,
     pub fall_penalty: Real,
@@ -116,6 +119,7 @@ impl TaskConfig {
             push_impulse: (2.0, 6.0),
             hop_range: (0.3, 0.7),
             balanced_tol: 1e-2,
+            w_alive: 1.0,
             w_error: 1.0,
             w_torque: 1e-2,
             fall_penalty: 100.0,
@@ -124,7 +128,9 @@ impl TaskConfig {
     }
 
     pub fn hop() -> TaskConfig {
-        TaskConfig { kind: TaskKind::Hop, max_steps: 3000, ..TaskConfig::balance() }
+        // Standing still for a whole episode costs about 15 (w_error |x − LH| per step),
+        // less than a fall (100); a landing earns up to 100.
+        TaskConfig { kind: TaskKind::Hop, max_steps: 3000, w_alive: 0.0, w_error: 0.01, ..TaskConfig::balance() }
     }
 
     /// Physics steps per control period.
@@ -176,6 +182,7 @@ impl TaskConfig {
             ("angle_perturbation", self.angle_perturbation),
             ("velocity_perturbation", self.velocity_perturbation),
             ("push_rate", self.push_rate),
+            ("w_alive", self.w_alive),
             ("w_error", self.w_error),
             ("w_torque", self.w_torque),
             ("fall_penalty", self.fall_penalty),
@@ -651,7 +658,7 @@ fn step_env(
     if ep.fell || ep.diverged {
         terminal_reward -= cfg.fall_penalty;
     }
-    let alive = if term && (ep.fell || ep.diverged) { 0.0 } else { 1.0 };
+    let alive = if term && (ep.fell || ep.diverged) { 0.0 } else { cfg.w_alive };
     let error_term = match cfg.kind {
         TaskKind::Balance => -cfg.w_error * err * err,
         // Hop: distance still to go, from the foot to its target.

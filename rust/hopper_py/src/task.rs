@@ -75,6 +75,7 @@ fn config_from(kind: TaskKind, options: Option<&Bound<'_, PyDict>>) -> PyResult<
             "push_impulse" => c.push_impulse = range_of(&v, "push_impulse")?,
             "hop_range" => c.hop_range = range_of(&v, "hop_range")?,
             "balanced_tol" => c.balanced_tol = f(&v)?,
+            "w_alive" => c.w_alive = f(&v)?,
             "w_error" => c.w_error = f(&v)?,
             "w_torque" => c.w_torque = f(&v)?,
             "fall_penalty" => c.fall_penalty = f(&v)?,
@@ -204,6 +205,7 @@ impl PyTaskBatch {
         d.set_item("push_impulse", c.push_impulse)?;
         d.set_item("hop_range", c.hop_range)?;
         d.set_item("balanced_tol", c.balanced_tol)?;
+        d.set_item("w_alive", c.w_alive)?;
         d.set_item("w_error", c.w_error)?;
         d.set_item("w_torque", c.w_torque)?;
         d.set_item("fall_penalty", c.fall_penalty)?;

@@ -1,0 +1,30 @@
+args:
+  algo: ppo
+  checkpoint_freq: 500000
+  env: hopper_env/Hop-v0
+  eval_episodes: 10
+  eval_freq: 250000
+  hyperparams: {}
+  n_envs: null
+  progress_bar: false
+  residual: 0.0
+  run_dir: runs
+  run_name: null
+  seed: 0
+  threads: 2
+  total_timesteps: 1500000
+hyperparams:
+  batch_size: 4096
+  clip_range: 0.2
+  ent_coef: 0.0
+  env_kwargs: {}
+  gae_lambda: 0.98
+  gamma: 0.998
+  learning_rate: 0.0003
+  n_envs: 64
+  n_epochs: 10
+  n_steps: 128
+  normalize: true
+  policy: MlpPolicy
+  policy_kwargs: dict(net_arch=[128, 128], log_std_init=-2.0)
+  total_timesteps: 1500000

@@ -1,0 +1,28 @@
+"""Copy what a run needs for the comparison into training/models/<run>/ (small files only).
+
+python training/ship.py runs/Balance-v0_ppo_0
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+KEEP = ["final_model.zip", "config.yaml", "vecnormalize.pkl", "timing.json", "eval/evaluations.npz"]
+
+
+def main(argv: list[str] | None = None) -> None:
+    for run in map(Path, argv if argv is not None else sys.argv[1:]):
+        dest = Path(__file__).resolve().parent / "models" / run.name
+        dest.mkdir(parents=True, exist_ok=True)
+        for name in KEEP:
+            src = run / name
+            if src.exists():
+                (dest / name).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, dest / name)
+        print(f"shipped {run} -> {dest}")
+
+
+if __name__ == "__main__":
+    main()
