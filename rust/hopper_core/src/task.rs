@@ -130,7 +130,13 @@ impl TaskConfig {
     pub fn hop() -> TaskConfig {
         // Standing still for a whole episode costs about 15 (w_error |x − LH| per step),
         // less than a fall (100); a landing earns up to 100.
-        TaskConfig { kind: TaskKind::Hop, max_steps: 3000, w_alive: 0.0, w_error: 0.01, ..TaskConfig::balance() }
+        TaskConfig {
+            kind: TaskKind::Hop,
+            max_steps: 3000,
+            w_alive: 0.0,
+            w_error: 0.01,
+            ..TaskConfig::balance()
+        }
     }
 
     /// Physics steps per control period.
