@@ -6,7 +6,6 @@
 //! Run: `cargo run --release -p hopper_core --example launch_study`
 
 use std::f64::consts::FRAC_PI_2;
-use std::sync::Arc;
 
 use hopper_core::controller::balance::BalanceGains;
 use hopper_core::controller::evaluate::{run_launch, LaunchMetrics, RunConfig};
@@ -22,15 +21,7 @@ fn main() {
     let start = rest_state(&m, 0.0);
     let cfg = RunConfig::default();
     let launch = |r: &Reference| -> LaunchMetrics {
-        let plan = HopPlan {
-            start: up,
-            launch: Arc::new(r.clone()),
-            flight_gains: up,
-            path_length: 0.5,
-            flight_duration: 0.28,
-            landing: up,
-            landing_traction: None,
-        };
+        let plan = HopPlan::launch_only(up, r.clone());
         run_launch(&m, &m, &plan, &start, &cfg)
     };
     let paper = LaunchSpec::paper();

@@ -10,7 +10,6 @@
 //! 0.28 s ± 15 % and |error| ≤ 3 cm; planner hops 0.3–0.7 m all within 3 cm.
 
 use std::f64::consts::FRAC_PI_2;
-use std::sync::Arc;
 
 use hopper_core::controller::balance::{balanced_q1, BalanceGains};
 use hopper_core::controller::evaluate::{fallen, run_launch, RunConfig};
@@ -49,15 +48,7 @@ fn launch_ok(run: &RunConfig) -> (bool, Real) {
     let up = BalanceGains::new(&m, FRAC_PI_2, 0.0).unwrap();
     let start = rest_state(&m, 0.0);
     let launch = |r: &hopper_core::controller::tracking::Reference| {
-        let plan = HopPlan {
-            start: up,
-            launch: Arc::new(r.clone()),
-            flight_gains: up,
-            path_length: 0.5,
-            flight_duration: 0.28,
-            landing: up,
-            landing_traction: None,
-        };
+        let plan = HopPlan::launch_only(up, r.clone());
         run_launch(&m, &m, &plan, &start, run)
     };
     let spec = LaunchSpec::paper();

@@ -16,6 +16,18 @@ use crate::system::{SimConfig, System};
 /// (one substep is ~0.1–0.3 µs, a rayon split a few µs).
 const MIN_SUBSTEPS_PER_TASK: usize = 2048;
 
+/// A rayon pool of `threads` workers (`0` = all cores), or none for `1` (serial).
+pub fn thread_pool(threads: usize) -> Result<Option<rayon::ThreadPool>> {
+    if threads == 1 {
+        return Ok(None);
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(Some)
+        .map_err(|e| Error::InvalidConfig { name: "num_threads", reason: e.to_string() })
+}
+
 /// A batch of systems sharing one [`SimConfig`].
 pub struct Batch {
     config: SimConfig,
@@ -31,16 +43,7 @@ impl Batch {
         if models.is_empty() {
             return Err(Error::InvalidConfig { name: "num_systems", reason: "must be at least 1".into() });
         }
-        let pool = if threads == 1 {
-            None
-        } else {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|e| Error::InvalidConfig { name: "num_threads", reason: e.to_string() })?,
-            )
-        };
+        let pool = thread_pool(threads)?;
         Ok(Batch { config, systems: models.into_iter().map(System::new).collect(), pool })
     }
 

@@ -291,16 +291,7 @@ impl EnvBatch {
             return Err(Error::InvalidConfig { name: "num_envs", reason: "must be at least 1".into() });
         }
         let model = Model::new(cfg.params)?;
-        let pool = if threads == 1 {
-            None
-        } else {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|e| Error::InvalidConfig { name: "num_threads", reason: e.to_string() })?,
-            )
-        };
+        let pool = crate::batch::thread_pool(threads)?;
         let envs = (0..n)
             .map(|i| Env {
                 nominal: model,

@@ -199,15 +199,7 @@ fn launch_reaches_the_papers_launch_state() {
     let cfg = RunConfig::default();
     let start = rest_state(&m, 0.0);
     let launch = |r: &hopper_core::controller::tracking::Reference| {
-        let plan = HopPlan {
-            start: up,
-            launch: Arc::new(r.clone()),
-            flight_gains: up,
-            path_length: 0.5,
-            flight_duration: 0.28,
-            landing: up,
-            landing_traction: None,
-        };
+        let plan = HopPlan::launch_only(up, r.clone());
         run_launch(&m, &m, &plan, &start, &cfg)
     };
     let spec = LaunchSpec::paper();

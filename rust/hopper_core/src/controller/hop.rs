@@ -34,6 +34,22 @@ pub struct HopPlan {
     pub landing_traction: Option<Real>,
 }
 
+impl HopPlan {
+    /// A plan for running a launch reference on its own (what comes after the
+    /// reference is a placeholder: flight and landing use the start's gains).
+    pub fn launch_only(start: BalanceGains, launch: Reference) -> HopPlan {
+        HopPlan {
+            start,
+            launch: Arc::new(launch),
+            flight_gains: start,
+            path_length: 0.5,
+            flight_duration: 0.28,
+            landing: start,
+            landing_traction: None,
+        }
+    }
+}
+
 /// Phase of the hop controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Phase {

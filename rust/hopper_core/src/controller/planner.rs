@@ -275,16 +275,7 @@ impl HopPlanner {
         let reference = if correct {
             let s0 = rest_state(m, request.start_q2);
             let launch_end = |r: &Reference| {
-                let plan = HopPlan {
-                    start,
-                    launch: Arc::new(r.clone()),
-                    flight_gains: start,
-                    path_length: request.length,
-                    flight_duration: 0.3,
-                    landing: start,
-                    landing_traction: None,
-                };
-                run_launch(m, m, &plan, &s0, &self.config.run).end
+                run_launch(m, m, &HopPlan::launch_only(start, r.clone()), &s0, &self.config.run).end
             };
             corrected_reference(m, &start, &spec, 8, launch_end)?.0
         } else {
