@@ -1,4 +1,4 @@
-//! The hop planner on 0.3–0.7 m. Run: `cargo run --release -p hopper_core --example plan_study [landing_q2] [traction]`
+//! The hop planner on 0.3–0.7 m. Run: `cargo run --release -p hopper_core --example plan_study [landing_q2]`
 use std::time::Instant;
 
 use hopper_core::controller::planner::{HopPlanner, HopRequest, PlannerConfig};
@@ -7,11 +7,7 @@ use hopper_core::{Model, Real};
 fn main() {
     let args: Vec<Real> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
     let landing_q2 = args.first().copied().unwrap_or(0.0);
-    let traction = args.get(1).copied().filter(|t| *t > 0.0);
-    let planner = HopPlanner::new(
-        Model::default(),
-        PlannerConfig { landing_traction: traction, ..PlannerConfig::default() },
-    );
+    let planner = HopPlanner::new(Model::default(), PlannerConfig::default());
     for (lh, land) in [(0.5, 0.0), (0.5, -0.5), (0.5, -1.0)] {
         let eta = hopper_core::controller::stance::StanceState::new(2.0, -1.5, -4.4, 7.5);
         let p = planner

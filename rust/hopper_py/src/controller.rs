@@ -35,7 +35,7 @@ fn planner_for(
     torque_limit: Real,
 ) -> PyResult<Arc<HopPlanner>> {
     let model = Model::new(params.map_or_else(Params::default, |p| p.inner)).map_err(to_py_err)?;
-    let cfg = PolicyConfig { control_period, torque_limit, balance_traction: None };
+    let cfg = PolicyConfig { control_period, torque_limit };
     cfg.validate().map_err(to_py_err)?;
     let run = RunConfig { control_period, torque_limit, ..RunConfig::default() };
     let sub = control_period / SimConfig::DEFAULT_DT;
@@ -119,7 +119,7 @@ impl PyAnalyticController {
             return Err(PyValueError::new_err(format!("num_systems must be at least 1, got {num_systems}")));
         }
         let planner = planner_for(params, control_period, torque_limit)?;
-        let cfg = PolicyConfig { control_period, torque_limit, balance_traction: None };
+        let cfg = PolicyConfig { control_period, torque_limit };
         let policy = AnalyticPolicy::new(num_systems as usize, planner, cfg).map_err(to_py_err)?;
         Ok(PyAnalyticController { policy })
     }

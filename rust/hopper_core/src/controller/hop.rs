@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use crate::controller::balance::BalanceGains;
 use crate::controller::flight::{flight_torque, Ballistic, FootPath};
-use crate::controller::stance::{self, stance_part, traction_limit};
+use crate::controller::stance::{self, stance_part};
 use crate::controller::tracking::{tracking_torque, Reference};
 use crate::math::Real;
 use crate::params::Model;
@@ -29,9 +29,6 @@ pub struct HopPlan {
     pub flight_duration: Real,
     /// Balanced configuration to rebalance to after landing.
     pub landing: BalanceGains,
-    /// Friction coefficient the landing torque is limited to (see [`traction_limit`]);
-    /// `None` for the plain balance law.
-    pub landing_traction: Option<Real>,
 }
 
 impl HopPlan {
@@ -45,7 +42,6 @@ impl HopPlan {
             path_length: 0.5,
             flight_duration: 0.28,
             landing: start,
-            landing_traction: None,
         }
     }
 }
@@ -129,18 +125,8 @@ impl HopState {
             Phase::Flight => self.flight(m, plan, obs, contact, period),
             Phase::Landing => {
                 self.t += period;
-                self.landing_torque(m, plan, obs)
+                plan.landing.torque(m, obs)
             }
-        }
-    }
-
-    /// Balance to the landing configuration, with the torque limited so that the knee
-    /// does not push the foot out of the friction cone while the impact is absorbed.
-    fn landing_torque(&self, m: &Model, plan: &HopPlan, obs: &State) -> Real {
-        let tau = plan.landing.torque(m, obs);
-        match plan.landing_traction {
-            Some(mu) => traction_limit(m, &stance_part(obs), tau, mu),
-            None => tau,
         }
     }
 
@@ -152,7 +138,7 @@ impl HopState {
             (true, Some(_)) => {
                 self.phase = Phase::Landing;
                 self.t = period;
-                self.landing_torque(m, plan, obs)
+                plan.landing.torque(m, obs)
             }
             // Launch reference done, foot not yet off: unload the foot. The knee torque
             // that makes the stance normal force zero lets the CoM's upward momentum

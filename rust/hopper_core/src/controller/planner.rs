@@ -73,8 +73,6 @@ pub struct PlannerConfig {
     pub grid: usize,
     /// Iterations of the local refinement.
     pub refine: usize,
-    /// Friction coefficient the landing torque is limited to (traction control).
-    pub landing_traction: Option<Real>,
     /// Pole spreads tried, in order, for the backward run of the launch reference.
     pub spreads: [Real; 3],
 }
@@ -88,7 +86,6 @@ impl Default for PlannerConfig {
             vy_range: (1.0, 2.6),
             grid: 9,
             refine: 24,
-            landing_traction: None,
             spreads: [2.0, 1.5, 1.0],
         }
     }
@@ -222,7 +219,6 @@ impl HopPlanner {
             path_length: request.length,
             flight_duration: 0.8 * 2.0 * v[1].max(0.5) / m.params.g,
             landing,
-            landing_traction: cfg.landing_traction,
         };
         let s0 = rest_state(m, request.start_q2);
         let mut h = run_hop(m, m, &plan, &s0, &cfg.run);

@@ -8,7 +8,6 @@ use std::sync::Arc;
 use crate::controller::balance::BalanceGains;
 use crate::controller::hop::{HopState, Phase};
 use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop};
-use crate::controller::stance::{stance_part, traction_limit};
 use crate::controller::tracking::{sine_point, tracking_torque};
 use crate::error::{Error, Result};
 use crate::math::Real;
@@ -42,14 +41,11 @@ pub struct PolicyConfig {
     pub control_period: Real,
     /// Actuator torque limit [N m].
     pub torque_limit: Real,
-    /// Friction coefficient the balance torque is limited to (traction control,
-    /// [`traction_limit`]); `None` for the plain eq (13).
-    pub balance_traction: Option<Real>,
 }
 
 impl Default for PolicyConfig {
     fn default() -> Self {
-        PolicyConfig { control_period: 1e-3, torque_limit: 400.0, balance_traction: None }
+        PolicyConfig { control_period: 1e-3, torque_limit: 400.0 }
     }
 }
 
@@ -66,14 +62,6 @@ impl PolicyConfig {
                 name: "torque_limit",
                 reason: format!("must be positive and finite, got {}", self.torque_limit),
             });
-        }
-        if let Some(mu) = self.balance_traction {
-            if !(mu.is_finite() && mu > 0.0) {
-                return Err(Error::InvalidConfig {
-                    name: "balance_traction",
-                    reason: format!("must be positive and finite, got {mu}"),
-                });
-            }
         }
         Ok(())
     }
@@ -206,13 +194,7 @@ impl AnalyticPolicy {
         s.fixed_rows_mut::<OBS_DIM>(0).copy_from_slice(obs);
         let (period, limit) = (self.config.control_period, self.config.torque_limit);
         let tau = match &mut self.modes[i] {
-            Mode::Balance(g) => {
-                let tau = g.torque(m, &s);
-                match self.config.balance_traction {
-                    Some(mu) if contact => traction_limit(m, &stance_part(&s), tau, mu),
-                    _ => tau,
-                }
-            }
+            Mode::Balance(g) => g.torque(m, &s),
             Mode::Hop(plan, hs) => return hs.act(m, &plan.plan, &s, contact, period, limit),
             Mode::Sine { gains, rho, omega, t } => {
                 // Reference at the middle of the hold interval.

@@ -3,9 +3,7 @@
 //! about the ground forces a motion needs.
 //!
 //! In stance the joint accelerations and the ground force are affine in the knee
-//! torque, `q̈ = q̈₀ + q̈₁ τ` and `F = F₀ + F₁ τ`, so the torques that keep the
-//! contact force inside a friction cone with a minimum normal force form an
-//! interval, computed by [`admissible_torque`].
+//! torque, `q̈ = q̈₀ + q̈₁ τ` and `F = F₀ + F₁ τ` (used to unload the foot at lift-off).
 
 use crate::dynamics::{bias_with, Trig};
 use crate::math::{Mat2, Real, Vec2, Vec4};
@@ -88,43 +86,6 @@ pub fn stance_part(s: &State) -> StanceState {
     Vec4::new(s[state::Q1], s[state::Q2], s[state::W1], s[state::W2])
 }
 
-/// Torques `[lo, hi]` for which the stance ground force satisfies `Fy ≥ fy_min` and
-/// `|Fx| ≤ mu Fy`. `None` when no torque satisfies all three.
-pub fn admissible_torque(aff: &StanceAffine, mu: Real, fy_min: Real) -> Option<(Real, Real)> {
-    let (mut lo, mut hi) = (Real::NEG_INFINITY, Real::INFINITY);
-    // Each constraint reads a + b τ ≤ 0.
-    let constraints = [
-        (fy_min - aff.f0[1], -aff.f1[1]),
-        (aff.f0[0] - mu * aff.f0[1], aff.f1[0] - mu * aff.f1[1]),
-        (-aff.f0[0] - mu * aff.f0[1], -aff.f1[0] - mu * aff.f1[1]),
-    ];
-    for (a, b) in constraints {
-        if b.abs() < 1e-12 {
-            if a > 0.0 {
-                return None;
-            }
-        } else if b > 0.0 {
-            hi = hi.min(-a / b);
-        } else {
-            lo = lo.max(-a / b);
-        }
-    }
-    (lo <= hi).then_some((lo, hi))
-}
-
-/// `tau` limited so that, with the foot stuck, the ground force stays inside the
-/// friction cone of coefficient `mu` (traction control). When no torque keeps the
-/// force inside, the torque that zeroes the horizontal force is used (the passive
-/// motion alone leaves the cone; asking for nothing horizontal slips least).
-pub fn traction_limit(m: &Model, eta: &StanceState, tau: Real, mu: Real) -> Real {
-    let aff = affine(m, eta);
-    match admissible_torque(&aff, mu, 0.0) {
-        Some((lo, hi)) => tau.clamp(lo, hi),
-        None if aff.f1[0].abs() > 1e-12 => -aff.f0[0] / aff.f1[0],
-        None => tau,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,19 +103,5 @@ mod tests {
         assert!(a[0].abs() < 1e-10 && a[1].abs() < 1e-10, "foot accelerates: {a:?}");
         let qdd = aff.qdd(tau);
         assert!((a[2] - qdd[0]).abs() < 1e-10 && (a[3] - qdd[1]).abs() < 1e-10);
-    }
-
-    #[test]
-    fn admissible_interval_is_where_the_cone_holds() {
-        let m = Model::default();
-        let eta = Vec4::new(1.9, -1.2, -2.0, 4.0);
-        let aff = affine(&m, &eta);
-        let (lo, hi) = admissible_torque(&aff, 0.3, 20.0).expect("some torque is admissible");
-        for i in 0..=100 {
-            let tau = -300.0 + 6.0 * i as Real;
-            let f = aff.force(tau);
-            let ok = f[1] >= 20.0 && f[0].abs() <= 0.3 * f[1];
-            assert_eq!(ok, (lo..=hi).contains(&tau), "tau = {tau}, F = {f:?}");
-        }
     }
 }
