@@ -1,0 +1,33 @@
+args:
+  algo: ppo
+  checkpoint_freq: 500000
+  env: hopper_env/Balance-v0
+  eval_episodes: 20
+  eval_freq: 200000
+  hyperparams:
+    clip_range: 0.1
+    learning_rate: 0.0001
+    policy_kwargs: dict(net_arch=[128, 128], log_std_init=-3.0)
+  n_envs: null
+  progress_bar: false
+  residual: 0.1
+  run_dir: runs
+  run_name: null
+  seed: 0
+  threads: 2
+  total_timesteps: 1000000
+hyperparams:
+  batch_size: 4096
+  clip_range: 0.1
+  ent_coef: 0.0
+  env_kwargs: {}
+  gae_lambda: 0.98
+  gamma: 0.998
+  learning_rate: 0.0001
+  n_envs: 64
+  n_epochs: 10
+  n_steps: 128
+  normalize: true
+  policy: MlpPolicy
+  policy_kwargs: dict(net_arch=[128, 128], log_std_init=-3.0)
+  total_timesteps: 1000000
