@@ -32,14 +32,22 @@ compare: build ## main job: shipped trained models against the analytic controll
 demo: build ## drop the hopper, hold it upright, print the settled contact
 	$(PY) -m hopper_env.demo
 
-train-balance: build ## train the shipped Balance agent (PPO, about 15 min on 2 cores)
-	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --total-timesteps 2000000
+RESIDUAL_HP := --hp learning_rate=1e-4 --hp clip_range=0.1 --hp 'policy_kwargs=dict(net_arch=[128, 128], log_std_init=-3.0)'
 
-train-hop-residual: build ## train the shipped residual Hop agent (PPO on top of the analytic controller)
-	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --residual 0.3 --total-timesteps 1000000
+train-balance: build ## train the shipped Balance agent (PPO, 5 M steps, about 7 min on 2 cores)
+	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --eval-freq 250000 --eval-episodes 20
 
-train-hop-scratch: build ## train a Hop agent from scratch (PPO)
-	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --total-timesteps 1000000
+train-balance-residual: build ## train the shipped residual Balance agent (about 1.5 min)
+	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --residual 0.1 --total-timesteps 1000000 \
+		--eval-freq 200000 --eval-episodes 20 $(RESIDUAL_HP)
+
+train-hop-residual: build ## train the shipped residual Hop agent (about 3 min)
+	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --residual 0.1 --total-timesteps 1000000 \
+		--eval-freq 200000 --eval-episodes 10 $(RESIDUAL_HP)
+
+train-hop-scratch: build ## train the shipped from-scratch Hop agent (about 2 min)
+	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --total-timesteps 1500000 \
+		--eval-freq 250000 --eval-episodes 10
 
 paper: build ## regenerate the paper's figures and numbers into docs/figures
 	$(PY) -m hopper_env.paper docs/figures
@@ -70,4 +78,4 @@ bench: build bench-venv ## simulator benchmark against NumPy and MuJoCo (prints 
 clean: ## remove build outputs and the venv
 	rm -rf target $(VENV)
 
-.PHONY: help venv build compare demo train-balance train-hop-residual train-hop-scratch paper test-rust test-python lint test bench-venv bench clean
+.PHONY: help venv build compare demo train-balance train-balance-residual train-hop-residual train-hop-scratch paper test-rust test-python lint test bench-venv bench clean
