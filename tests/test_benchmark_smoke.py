@@ -1,4 +1,4 @@
-"""The benchmark script runs end to end with a tiny budget and its NumPy peer agrees with Rust."""
+"""The benchmark scripts run end to end with tiny budgets; the NumPy peer agrees with Rust."""
 
 from __future__ import annotations
 
@@ -10,16 +10,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_bench_simulator_smoke() -> None:
-    args = ["--min-time", "0.01", "--sizes", "1", "8"]
-    out = subprocess.run(
-        [sys.executable, "benchmarks/bench_simulator.py", *args],
+def run_script(script: str, *args: str) -> str:
+    return subprocess.run(
+        [sys.executable, f"benchmarks/{script}", *args],
         cwd=ROOT,
         capture_output=True,
         text=True,
         check=True,
         timeout=300,
     ).stdout
+
+
+def test_bench_simulator_smoke() -> None:
+    out = run_script("bench_simulator.py", "--min-time", "0.01", "--sizes", "1", "8")
     match = re.search(r"agrees with Rust to (\S+)", out)
     assert match is not None, out
     assert float(match.group(1)) < 1e-10, out
@@ -29,13 +32,6 @@ def test_bench_simulator_smoke() -> None:
 
 
 def test_bench_envs_smoke() -> None:
-    out = subprocess.run(
-        [sys.executable, "benchmarks/bench_envs.py", "--min-time", "0.05", "--sizes", "1", "4"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=300,
-    ).stdout
+    out = run_script("bench_envs.py", "--min-time", "0.05", "--sizes", "1", "4")
     rows = [line for line in out.splitlines() if line.startswith("hopper_env Balance-v0")]
     assert len(rows) == 2, out

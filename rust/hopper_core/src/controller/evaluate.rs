@@ -101,16 +101,8 @@ pub fn run_launch(
     start: &State,
     cfg: &RunConfig,
 ) -> LaunchMetrics {
-    let mut sys = System::new(*truth);
-    sys.set_state(start, 0).expect("finite start");
-    let substeps = (cfg.control_period / cfg.sim.dt).round().max(1.0) as usize;
-    let mut runner = PlanRunner {
-        model: ctrl,
-        plan,
-        state: HopState::default(),
-        control_period: cfg.control_period,
-        torque_limit: cfg.torque_limit,
-    };
+    let (mut sys, substeps) = start_system(truth, start, cfg);
+    let mut runner = PlanRunner::new(ctrl, plan, cfg);
     let mut out = LaunchMetrics { min_fy: Real::INFINITY, ..LaunchMetrics::default() };
     loop {
         let obs = observe(sys.state());
@@ -174,6 +166,26 @@ pub struct PlanRunner<'a> {
     pub torque_limit: Real,
 }
 
+impl<'a> PlanRunner<'a> {
+    /// A fresh runner (phase: balance) at `cfg`'s control period and torque limit.
+    pub fn new(model: &'a Model, plan: &'a HopPlan, cfg: &RunConfig) -> PlanRunner<'a> {
+        PlanRunner {
+            model,
+            plan,
+            state: HopState::default(),
+            control_period: cfg.control_period,
+            torque_limit: cfg.torque_limit,
+        }
+    }
+}
+
+/// The true system at `start`, and the physics steps per control period.
+fn start_system(truth: &Model, start: &State, cfg: &RunConfig) -> (System, usize) {
+    let mut sys = System::new(*truth);
+    sys.set_state(start, 0).expect("finite start");
+    (sys, (cfg.control_period / cfg.sim.dt).round().max(1.0) as usize)
+}
+
 impl HopController for PlanRunner<'_> {
     fn act(&mut self, obs: &State, contact: bool) -> Real {
         self.state.act(self.model, self.plan, obs, contact, self.control_period, self.torque_limit)
@@ -187,13 +199,7 @@ impl HopController for PlanRunner<'_> {
 /// Runs `plan` from `start` (at rest, balanced in the plan's start configuration)
 /// with the controller's model `ctrl` on the true model `truth`.
 pub fn run_hop(ctrl: &Model, truth: &Model, plan: &HopPlan, start: &State, cfg: &RunConfig) -> HopMetrics {
-    let mut runner = PlanRunner {
-        model: ctrl,
-        plan,
-        state: HopState::default(),
-        control_period: cfg.control_period,
-        torque_limit: cfg.torque_limit,
-    };
+    let mut runner = PlanRunner::new(ctrl, plan, cfg);
     let landing = StanceState::new(plan.landing.q1d, plan.landing.q2d, 0.0, 0.0);
     run_hop_with(truth, start, cfg, &landing, plan.launch.duration() + 2.0, &mut runner)
 }
@@ -209,9 +215,7 @@ pub fn run_hop_with(
     t_give_up: Real,
     ctrl: &mut impl HopController,
 ) -> HopMetrics {
-    let mut sys = System::new(*truth);
-    sys.set_state(start, 0).expect("finite start");
-    let substeps = (cfg.control_period / cfg.sim.dt).round().max(1.0) as usize;
+    let (mut sys, substeps) = start_system(truth, start, cfg);
     let mut out = HopMetrics { x_start: start[state::X], ..HopMetrics::default() };
     let mut t = 0.0;
     let mut launched = false;
