@@ -167,6 +167,37 @@ def test_reward_terms_sum_to_the_reward() -> None:
                 break
 
 
+def test_balance_reward_ranks_recoveries_above_falls() -> None:
+    # The reward must agree with the success criterion: on the same 32 seeded starts the
+    # analytic controller (which recovers) must out-score zero torque (which falls) in
+    # every episode, and the recovery bonus must be paid exactly once, on the step where
+    # `recovered` becomes true.
+    returns = {}
+    for name in ("analytic", "zero"):
+        venv = make_vec("hopper_env/Balance-v0", 32)
+        pol = AnalyticPolicy(venv)
+        obs, _ = venv.reset(seed=7)
+        ret, bonus, done = np.zeros(32), np.zeros(32), np.zeros(32, bool)
+        start = np.ones(32, bool)
+        while not done.all():
+            a, _ = pol.predict(obs, episode_start=start)
+            if name == "zero":
+                a = np.zeros_like(a)
+            obs, r, te, tr, info = venv.step(a)
+            live = ~done
+            ret[live] += r[live]
+            bonus[live] += np.where(info["reward_terminal"] > 0, info["reward_terminal"], 0.0)[live]
+            start = te | tr
+            if "success" in info:
+                ended = info["_success"] & live
+                if name == "analytic":
+                    ok = ended & info["success"]
+                    assert np.all(bonus[ok] == 100.0), bonus[ok]
+                done |= ended
+        returns[name] = ret
+    assert np.all(returns["analytic"] > returns["zero"]), (returns["analytic"], returns["zero"])
+
+
 def test_each_termination_condition_fires() -> None:
     # Balance: pushing the knee flat out topples it.
     env = BalanceEnv()
@@ -257,6 +288,10 @@ def test_bad_input_gets_clear_errors() -> None:
         BalanceEnv(torque_limit=-5.0)
     with pytest.raises(ValueError, match="`mu`"):
         BalanceEnv(mu=(0.8, 0.2))
+    with pytest.raises(TypeError, match=r"mu must be a number or a \(low, high\) pair"):
+        BalanceEnv(mu=[0.2, 0.5, 0.8])
+    # A two-element list (as a YAML or JSON config gives) is the same range as a tuple.
+    assert BalanceEnv(mu=[0.2, 0.5]).unwrapped.config["mu"] == (0.2, 0.5)
     with pytest.raises(ValueError, match="control_rate"):
         BalanceEnv(control_rate=333.0)
     with pytest.raises(ValueError, match="not a valid target"):

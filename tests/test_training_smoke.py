@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -37,9 +38,25 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
     out = tmp_path_factory.mktemp("runs")
     ppo = ["--hp", "n_steps=128", "--hp", "batch_size=64", "--hp", "n_epochs=1"]
+    first = train.main(["--algo", "ppo", "--env", "hopper_env/Balance-v0", "--run-dir", str(out), *TINY, *ppo])
     return {
-        "ppo": train.main(
-            ["--algo", "ppo", "--env", "hopper_env/Balance-v0", "--run-dir", str(out), *TINY, *ppo]
+        "ppo": first,
+        "resumed": train.main(["--resume", str(first), "--run-dir", str(out), *TINY]),
+        "dagger": train.main(
+            [
+                "--algo",
+                "ppo",
+                "--env",
+                "hopper_env/Balance-v0",
+                "--dagger",
+                "2",
+                "--hp",
+                "dagger={steps: 60, epochs: 2, batch: 64, lr: 1.0e-3}",
+                "--run-dir",
+                str(out),
+                *TINY,
+                *ppo,
+            ]
         ),
         "sac": train.main(
             [
@@ -84,7 +101,37 @@ def test_training_runs_write_a_reproducible_run_folder(runs: dict[str, Path]) ->
         timing = json.loads((run / "timing.json").read_text())
         assert timing["env_steps"] >= 512 and 0 < timing["env_share"] < 1, algo
     assert (runs["ppo"] / "vecnormalize.pkl").exists()
+    # Every run evaluates its initial policy and keeps the checkpoint with the best
+    # evaluation success rate, with its own normalisation statistics.
+    for algo, run in runs.items():
+        best = json.loads((run / "best" / "best.json").read_text())
+        assert (run / "best" / "model.zip").exists() and 0.0 <= best["success"] <= 1.0, algo
+    assert (runs["ppo"] / "best" / "vecnormalize.pkl").exists()
+    # --resume continues the step count of the run it starts from.
+    from stable_baselines3 import PPO
+
+    assert yaml.safe_load((runs["resumed"] / "config.yaml").read_text())["args"]["resume"] == str(runs["ppo"])
+    assert PPO.load(runs["resumed"] / "final_model.zip").num_timesteps >= 1024
+    # --dagger: one record per iteration, the aggregated data set growing by 2 envs x 60 steps.
+    stats = json.loads((runs["dagger"] / "dagger.json").read_text())
+    assert [s["samples"] for s in stats] == [120, 240]
+    assert all(s["loss"] < 1.0 for s in stats)
+    assert json.loads((runs["dagger"] / "timing.json").read_text())["dagger_time_s"] > 0
     assert yaml.safe_load((runs["residual"] / "config.yaml").read_text())["args"]["residual"] == 0.3
+
+
+def test_dagger_returns_bootstrap_time_limits_but_not_falls() -> None:
+    from training.imitate import discounted_returns
+
+    r = np.ones((4, 3))
+    done = np.zeros((4, 3), bool)
+    trunc = np.zeros((4, 3), bool)
+    done[2, 0] = True  # env 0 falls at step 2
+    done[1, 1] = trunc[1, 1] = True  # env 1 hits the time limit at step 1
+    g = discounted_returns(r, done, trunc, 0.5)
+    assert g[:, 0].tolist() == [1.75, 1.5, 1.0, 2.0]  # a fall ends the sum
+    assert g[:, 1].tolist() == [2.0, 2.0, 2.0, 2.0]  # a time-out is worth r / (1 - gamma)
+    assert g[:, 2].tolist() == [2.0, 2.0, 2.0, 2.0]  # so is the end of the rollout
 
 
 def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Path) -> None:

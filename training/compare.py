@@ -102,9 +102,12 @@ class Trained(Policy):
         self.algo = args["algo"]
         self.residual = float(args.get("residual", 0.0))
         self.task = "balance" if "Balance" in args["env"] else "hop"
-        self.name = run.name if path.name == "final_model.zip" else f"{run.name}/{path.stem}"
+        # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
+        # with its own normalisation statistics) when it has one.
+        self.name = run.name if path.name in ("final_model.zip", "model.zip") else f"{run.name}/{path.stem}"
         self.model = {"ppo": PPO, "sac": SAC}[self.algo].load(path, device="cpu")
-        self.norm = run / "vecnormalize.pkl"
+        own = path.parent / "vecnormalize.pkl"
+        self.norm = own if own.exists() else run / "vecnormalize.pkl"
 
     def bind(self, venv: Any) -> None:
         self.obs_rms = None
@@ -254,6 +257,12 @@ def hop_gif(policy: Policy, out: Path, length: float = 0.5, seed: int = 0) -> Pa
     return path
 
 
+def shipped_models() -> list[Path]:
+    """Each shipped run's selected checkpoint: best/model.zip if present, else final_model.zip."""
+    runs = sorted(p.parent for p in MODELS_DIR.glob("*/config.yaml"))
+    return [r / "best" / "model.zip" if (r / "best" / "model.zip").exists() else r / "final_model.zip" for r in runs]
+
+
 def main(argv: list[str] | None = None) -> str:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
@@ -261,7 +270,7 @@ def main(argv: list[str] | None = None) -> str:
         type=Path,
         nargs="*",
         default=None,
-        help="SB3 .zip models (default: every training/models/*/final_model.zip)",
+        help="SB3 .zip models (default: each training/models/<run>/best/model.zip, else its final_model.zip)",
     )
     ap.add_argument("--out", type=Path, default=Path("docs/comparison"))
     ap.add_argument("--episodes", type=int, default=50, help="episodes per policy and condition")
@@ -275,7 +284,7 @@ def main(argv: list[str] | None = None) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    models = args.models if args.models is not None else sorted(MODELS_DIR.glob("*/final_model.zip"))
+    models = args.models if args.models is not None else shipped_models()
     policies = load_policies(models)
     args.out.mkdir(parents=True, exist_ok=True)
     report = [

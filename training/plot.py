@@ -21,24 +21,33 @@ def main(argv: list[str] | None = None) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    import yaml
+
+    def env_of(run: Path) -> str:
+        cfg = run / "config.yaml"
+        return yaml.safe_load(cfg.read_text())["args"]["env"].split("/")[-1] if cfg.exists() else run.name
+
+    envs = sorted({env_of(r) for r in args.runs})
+    fig, axes = plt.subplots(len(envs), 3, figsize=(13, 3.6 * len(envs)), squeeze=False)
     for run in args.runs:
         f = run / "eval" / "evaluations.npz"
         if not f.exists():
             continue
+        row = axes[envs.index(env_of(run))]
         d = np.load(f)
         t = d["timesteps"]
-        axes[0].plot(t, d["results"].mean(axis=1), "o-", label=run.name)
-        axes[1].plot(t, d["ep_lengths"].mean(axis=1), "o-", label=run.name)
+        row[0].plot(t, d["results"].mean(axis=1), "o-", label=run.name)
+        row[1].plot(t, d["ep_lengths"].mean(axis=1), "o-", label=run.name)
         if "successes" in d and np.size(d["successes"]):
-            axes[2].plot(t, np.mean(d["successes"], axis=1), "o-", label=run.name)
-    for ax, title in zip(
-        axes, ("mean evaluation return", "mean episode length [steps]", "success rate"), strict=True
-    ):
-        ax.set_title(title)
-        ax.set_xlabel("env steps")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+            row[2].plot(t, np.mean(d["successes"], axis=1), "o-", label=run.name)
+    for env, row in zip(envs, axes, strict=True):
+        for ax, title in zip(
+            row, ("mean evaluation return", "mean episode length [steps]", "success rate"), strict=True
+        ):
+            ax.set_title(f"{env}: {title}")
+            ax.set_xlabel("env steps")
+            ax.grid(alpha=0.3)
+        row[0].legend(fontsize=7)
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=100)

@@ -9,7 +9,18 @@ import shutil
 import sys
 from pathlib import Path
 
-KEEP = ["final_model.zip", "config.yaml", "vecnormalize.pkl", "timing.json", "eval/evaluations.npz"]
+KEEP = [
+    "final_model.zip",
+    "config.yaml",
+    "vecnormalize.pkl",
+    "timing.json",
+    "dagger.json",
+    "eval/evaluations.npz",
+    # the checkpoint with the highest evaluation success rate (what compare.py uses)
+    "best/model.zip",
+    "best/vecnormalize.pkl",
+    "best/best.json",
+]
 
 
 def main(argv: list[str] | None = None) -> None:

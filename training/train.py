@@ -42,6 +42,12 @@ class Args:
     """seeds the envs, the network initialisation and SB3"""
     residual: float = 0.0
     """> 0: residual policy on top of the analytic controller, with this action scale"""
+    resume: str | None = None
+    """continue training the final model of this run folder (with its VecNormalize
+    statistics and hyperparameters); the budget is then the number of extra steps"""
+    dagger: int = 0
+    """> 0 (PPO only): warm-start the policy by this many DAgger iterations from the
+    analytic controller (training/imitate.py) before PPO"""
     n_envs: int | None = None
     """override the YAML number of envs"""
     eval_freq: int = 50_000
@@ -66,6 +72,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ap.add_argument("--total-timesteps", type=int, default=None)
     ap.add_argument("--seed", type=int, default=d.seed)
     ap.add_argument("--residual", type=float, default=d.residual)
+    ap.add_argument("--resume", default=None, metavar="RUN_DIR")
+    ap.add_argument("--dagger", type=int, default=d.dagger)
     ap.add_argument("--n-envs", type=int, default=None)
     ap.add_argument("--eval-freq", type=int, default=d.eval_freq)
     ap.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
@@ -94,6 +102,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         a.total_timesteps,
         a.seed,
         a.residual,
+        a.resume,
+        a.dagger,
         a.n_envs,
         a.eval_freq,
         a.eval_episodes,
@@ -117,6 +127,44 @@ def resolve_config(args: Args) -> dict[str, Any]:
     if args.n_envs is not None:
         cfg["n_envs"] = args.n_envs
     return cfg
+
+
+def make_success_eval(base: type, eval_env: Any, seed: int, best_dir: Path, **kwargs: Any) -> Any:
+    """SB3's EvalCallback, re-seeded so that every evaluation runs the same episodes,
+    keeping the checkpoint with the highest success rate (ties: higher mean reward)
+    in `best_dir/model.zip` with its `vecnormalize.pkl` and `best.json`."""
+    import numpy as np
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    class _SuccessEval(base):  # type: ignore[misc, valid-type]
+        def __init__(self) -> None:
+            super().__init__(eval_env, best_model_save_path=None, **kwargs)
+            self.best = (-1.0, -float("inf"))
+
+        def _on_training_start(self) -> None:
+            super()._on_training_start()
+            self._on_step()  # n_calls == 0: evaluate the initial (e.g. warm-started) policy
+
+        def _on_step(self) -> bool:
+            due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            if due:
+                self.eval_env.seed(seed)
+            keep_going = super()._on_step()
+            if due:
+                success = float(np.mean(self._is_success_buffer)) if self._is_success_buffer else 0.0
+                key = (success, float(self.last_mean_reward))
+                if key > self.best:
+                    self.best = key
+                    best_dir.mkdir(parents=True, exist_ok=True)
+                    self.model.save(best_dir / "model.zip")
+                    norm = self.model.get_vec_normalize_env()
+                    if isinstance(norm, VecNormalize):
+                        norm.save(str(best_dir / "vecnormalize.pkl"))
+                    info = {"timesteps": self.num_timesteps, "success": success, "mean_reward": key[1]}
+                    (best_dir / "best.json").write_text(json.dumps(info, indent=2))
+            return keep_going
+
+    return _SuccessEval()
 
 
 class TimingCallback:
@@ -156,7 +204,10 @@ def main(argv: list[str] | None = None) -> Path:
 
     torch.set_num_threads(args.threads)
     name = args.run_name or (
-        f"{args.env.split('/')[-1]}_{args.algo}{'_residual' if args.residual else ''}_{args.seed}"
+        f"{Path(args.resume).name}_resumed"
+        if args.resume
+        else f"{args.env.split('/')[-1]}_{args.algo}{'_residual' if args.residual else ''}"
+        f"{'_dagger' if args.dagger else ''}_{args.seed}"
     )
     run = Path(args.run_dir) / name
     run.mkdir(parents=True, exist_ok=True)
@@ -170,38 +221,70 @@ def main(argv: list[str] | None = None) -> Path:
         return VecMonitor(venv)
 
     venv = make_env(int(cfg["n_envs"]), args.seed)
-    eval_env = make_env(4, args.seed + 10_000)
+    eval_env = make_env(min(args.eval_episodes, 64), args.seed + 10_000)
     if cfg.get("normalize"):
-        venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99))
+        if args.resume:
+            venv = VecNormalize.load(str(Path(args.resume) / "vecnormalize.pkl"), venv)
+        else:
+            venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99))
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     timing = TimingCallback(venv)
 
     algo_kwargs = {
         k: v
         for k, v in cfg.items()
-        if k not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs")
+        if k not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs", "dagger")
     }
     if isinstance(algo_kwargs.get("policy_kwargs"), str):
         algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict})
     Algo = {"ppo": PPO, "sac": SAC}[args.algo]
-    model = Algo(
-        cfg["policy"],
-        venv,
-        seed=args.seed,
-        device="cpu",
-        verbose=0,
-        tensorboard_log=str(run / "tb"),
-        **algo_kwargs,
-    )
+    if args.resume:
+        if args.dagger:
+            raise SystemExit("--resume continues a trained model: it cannot be combined with --dagger")
+        model = Algo.load(
+            Path(args.resume) / "final_model.zip", env=venv, device="cpu", tensorboard_log=str(run / "tb")
+        )
+        model.set_random_seed(args.seed)
+    else:
+        model = Algo(
+            cfg["policy"],
+            venv,
+            seed=args.seed,
+            device="cpu",
+            verbose=0,
+            tensorboard_log=str(run / "tb"),
+            **algo_kwargs,
+        )
+
+    if args.residual > 0 and args.algo == "ppo":
+        # Zero mean residual: the untrained agent is exactly the analytic controller
+        # (SB3's small random output layer already perturbs a hop plan enough to fail it).
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+
+    dagger_time = 0.0
+    if args.dagger > 0:
+        if args.algo != "ppo" or args.residual > 0:
+            raise SystemExit("--dagger warm-starts PPO's Gaussian policy (not a residual): use --algo ppo")
+        from imitate import dagger
+
+        t = time.perf_counter()
+        stats = dagger(model, venv, iterations=args.dagger, **cfg.get("dagger", {}))
+        dagger_time = time.perf_counter() - t
+        (run / "dagger.json").write_text(json.dumps([asdict(s) for s in stats], indent=2))
+        timing.env_time, timing.steps = 0.0, 0
 
     n = int(cfg["n_envs"])
     callbacks = [
-        EvalCallback(
+        make_success_eval(
+            EvalCallback,
             eval_env,
+            args.seed + 10_000,
+            run / "best",
             n_eval_episodes=args.eval_episodes,
             eval_freq=max(args.eval_freq // n, 1),
             log_path=str(run / "eval"),
-            best_model_save_path=str(run / "best"),
             deterministic=True,
             verbose=0,
         ),
@@ -224,7 +307,10 @@ def main(argv: list[str] | None = None) -> Path:
 
     start = time.perf_counter()
     model.learn(
-        total_timesteps=int(cfg["total_timesteps"]), callback=callbacks, progress_bar=args.progress_bar
+        total_timesteps=int(cfg["total_timesteps"]),
+        callback=callbacks,
+        progress_bar=args.progress_bar,
+        reset_num_timesteps=not args.resume,
     )
     wall = time.perf_counter() - start
     model.save(run / "final_model.zip")
@@ -236,6 +322,7 @@ def main(argv: list[str] | None = None) -> Path:
         "env_steps_per_s": timing.steps / wall,
         "env_time_s": timing.env_time,
         "env_share": timing.env_time / wall,
+        "dagger_time_s": dagger_time,
         "threads": args.threads,
         "cpu_count": os.cpu_count(),
     }

@@ -15,6 +15,9 @@ default:
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-2.0)"
   normalize: true
   env_kwargs: {}
+  # --dagger N: warm start from the analytic controller (training/imitate.py). One
+  # iteration = `steps` steps of every env, labelled by the controller.
+  dagger: {steps: 1250, epochs: 30, batch: 1024, lr: 1.0e-3}
 
 hopper_env/Balance-v0:
   total_timesteps: 5000000

@@ -92,7 +92,12 @@ pub struct TaskConfig {
     /// bonus per step would make standing still worth more than landing (a first
     /// residual agent learned exactly that).
     pub w_alive: Real,
+    /// Balance: the error term is a bonus w_error exp(−(‖err‖ / error_scale)²), not a
+    /// quadratic penalty: recovering from a perturbation takes joint rates of several
+    /// rad/s (‖err‖ ≈ 3), and −‖err‖² made the analytic controller's own recoveries
+    /// score below a slow fall (PPO learned to fall slowly).
     pub w_error: Real,
+    pub error_scale: Real,
     pub w_torque: Real,
     pub fall_penalty: Real,
     pub success_bonus: Real,
@@ -121,6 +126,7 @@ impl TaskConfig {
             balanced_tol: 1e-2,
             w_alive: 1.0,
             w_error: 1.0,
+            error_scale: 0.1,
             w_torque: 1e-2,
             fall_penalty: 100.0,
             success_bonus: 100.0,
@@ -206,6 +212,9 @@ impl TaskConfig {
         }
         if !(self.balanced_tol.is_finite() && self.balanced_tol > 0.0) {
             return bad("balanced_tol", format!("must be positive, got {}", self.balanced_tol));
+        }
+        if !(self.error_scale.is_finite() && self.error_scale > 0.0) {
+            return bad("error_scale", format!("must be positive, got {}", self.error_scale));
         }
         Ok(())
     }
@@ -628,6 +637,7 @@ fn step_env(
             ep.max_slip = ep.max_slip.max((s[state::X] - ep.x_start).abs());
             if ep.recovered_at.is_none() && in_contact && err < cfg.balanced_tol {
                 ep.recovered_at = Some(t);
+                terminal_reward += cfg.success_bonus;
             }
             if !term && balance_lost(&m, &s) {
                 ep.fell = true;
@@ -657,7 +667,7 @@ fn step_env(
     }
     let alive = if term && (ep.fell || ep.diverged) { 0.0 } else { cfg.w_alive };
     let error_term = match cfg.kind {
-        TaskKind::Balance => -cfg.w_error * err * err,
+        TaskKind::Balance => cfg.w_error * (-(err / cfg.error_scale).powi(2)).exp(),
         // Hop: distance still to go, from the foot to its target.
         TaskKind::Hop => -cfg.w_error * (s[state::X] - ep.x_start - ep.target).abs(),
     };

@@ -18,7 +18,12 @@ fn range_of(v: &Bound<'_, PyAny>, name: &str) -> PyResult<(Real, Real)> {
     if let Ok(x) = v.extract::<Real>() {
         return Ok((x, x));
     }
+    // A tuple, or a two-element list (as YAML and JSON configs give).
     v.extract::<(Real, Real)>()
+        .or_else(|_| match v.extract::<Vec<Real>>() {
+            Ok(xs) if xs.len() == 2 => Ok((xs[0], xs[1])),
+            _ => Err(()),
+        })
         .map_err(|_| PyTypeError::new_err(format!("{name} must be a number or a (low, high) pair")))
 }
 
@@ -77,6 +82,7 @@ fn config_from(kind: TaskKind, options: Option<&Bound<'_, PyDict>>) -> PyResult<
             "balanced_tol" => c.balanced_tol = f(&v)?,
             "w_alive" => c.w_alive = f(&v)?,
             "w_error" => c.w_error = f(&v)?,
+            "error_scale" => c.error_scale = f(&v)?,
             "w_torque" => c.w_torque = f(&v)?,
             "fall_penalty" => c.fall_penalty = f(&v)?,
             "success_bonus" => c.success_bonus = f(&v)?,
@@ -207,6 +213,7 @@ impl PyTaskBatch {
         d.set_item("balanced_tol", c.balanced_tol)?;
         d.set_item("w_alive", c.w_alive)?;
         d.set_item("w_error", c.w_error)?;
+        d.set_item("error_scale", c.error_scale)?;
         d.set_item("w_torque", c.w_torque)?;
         d.set_item("fall_penalty", c.fall_penalty)?;
         d.set_item("success_bonus", c.success_bonus)?;

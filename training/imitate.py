@@ -1,0 +1,182 @@
+"""Warm start for an SB3 policy: DAgger from the analytic controller.
+
+The analytic controller (`hopper_env.AnalyticPolicy`) labels every state the learner
+visits; the learner's mean action is regressed onto those labels (Ross et al. 2011,
+DAgger). The first iteration rolls out the controller itself; later ones roll out
+the learner, so the data covers the states the learner's own mistakes lead to. The
+value function is then fitted to the discounted returns of the learner's rollouts
+so that PPO's first updates start from a critic that matches the actor.
+
+Observation normalisation: when the env is a `VecNormalize`, its running statistics
+are updated by the rollouts (as in training) and the regression uses the final
+statistics, so the policy and the saved `vecnormalize.pkl` agree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecNormalize
+
+from hopper_env import AnalyticPolicy
+
+
+@dataclass
+class DaggerStats:
+    iteration: int
+    samples: int
+    loss: float
+    """mean squared action error (fractions of the torque limit) after the fit"""
+    success: float
+    """success rate of the episodes that ended during this iteration's rollout"""
+    episodes: int
+
+
+def _raw_obs(venv: Any, obs: np.ndarray) -> np.ndarray:
+    return venv.get_original_obs() if isinstance(venv, VecNormalize) else obs
+
+
+def _normalize(venv: Any, raw: np.ndarray) -> np.ndarray:
+    return venv.normalize_obs(raw) if isinstance(venv, VecNormalize) else raw
+
+
+def rollout(model: Any, venv: Any, expert: AnalyticPolicy, steps: int, use_expert: bool):
+    """`steps` steps of every env; returns raw observations, expert labels, rewards,
+    dones, time-limit truncations, the success rate of ended episodes and their number."""
+    n = venv.num_envs
+    obs = venv.reset()
+    start = np.ones(n, bool)
+    raws, labels, rewards, dones, truncs, successes = [], [], [], [], [], []
+    for _ in range(steps):
+        raw = _raw_obs(venv, obs)
+        label, _ = expert.predict(raw, episode_start=start)
+        if use_expert:
+            action = label
+        else:
+            action, _ = model.predict(obs, deterministic=True)
+        raws.append(raw.copy())
+        labels.append(label.copy())
+        obs, reward, done, infos = venv.step(action)
+        rewards.append(venv.get_original_reward() if isinstance(venv, VecNormalize) else reward)
+        dones.append(done.copy())
+        truncs.append(np.array([info.get("TimeLimit.truncated", False) for info in infos]))
+        successes += [float(info["is_success"]) for info in infos if "is_success" in info]
+        start = done
+    success = float(np.mean(successes)) if successes else float("nan")
+    return (
+        np.stack(raws),
+        np.stack(labels),
+        np.stack(rewards),
+        np.stack(dones),
+        np.stack(truncs),
+        success,
+        len(successes),
+    )
+
+
+def fit_actor(model: Any, obs: np.ndarray, labels: np.ndarray, epochs: int, batch: int, lr: float) -> float:
+    policy = model.policy
+    params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
+    if not policy.share_features_extractor:
+        params += list(policy.pi_features_extractor.parameters())
+    opt = torch.optim.Adam(params, lr=lr)
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    y = torch.as_tensor(labels, dtype=torch.float32)
+    gen = torch.Generator().manual_seed(0)
+    # Cosine decay: the balanced state needs sub-N m accuracy near equilibrium.
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs, eta_min=lr / 50)
+    for _ in range(epochs):
+        for idx in torch.randperm(len(x), generator=gen).split(batch):
+            mean = policy.get_distribution(x[idx]).distribution.mean
+            loss = torch.mean((mean - y[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        sched.step()
+    with torch.no_grad():
+        mean = torch.cat([policy.get_distribution(c).distribution.mean for c in x.split(65536)])
+        return float(torch.mean((mean - y) ** 2))
+
+
+def discounted_returns(rewards: np.ndarray, dones: np.ndarray, truncs: np.ndarray, gamma: float) -> np.ndarray:
+    """Reward-to-go per step (time, env). Where an episode is cut (time limit, or the
+    end of the rollout) the tail is bootstrapped as the last reward held for ever,
+    r / (1 − γ), as PPO bootstraps time-outs with its critic; a plain truncated sum
+    would tell the critic that late states are worth little."""
+    out = np.zeros_like(rewards, dtype=np.float64)
+    nxt = rewards[-1] / (1.0 - gamma)
+    for t in range(len(rewards) - 1, -1, -1):
+        r = rewards[t]
+        end = np.where(truncs[t], r / (1.0 - gamma), r)
+        out[t] = np.where(dones[t], end, r + gamma * nxt)
+        nxt = out[t]
+    return out
+
+
+def fit_critic(model: Any, obs: np.ndarray, targets: np.ndarray, epochs: int, batch: int, lr: float) -> None:
+    policy = model.policy
+    params = list(policy.mlp_extractor.value_net.parameters()) + list(policy.value_net.parameters())
+    opt = torch.optim.Adam(params, lr=lr)
+    x = torch.as_tensor(obs, dtype=torch.float32)
+    y = torch.as_tensor(targets, dtype=torch.float32)
+    gen = torch.Generator().manual_seed(1)
+    for _ in range(epochs):
+        for idx in torch.randperm(len(x), generator=gen).split(batch):
+            loss = torch.mean((policy.predict_values(x[idx]).squeeze(-1) - y[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+
+def dagger(
+    model: Any,
+    venv: Any,
+    iterations: int = 8,
+    steps: int = 1250,
+    epochs: int = 20,
+    batch: int = 4096,
+    lr: float = 1e-3,
+    log: Any = print,
+) -> list[DaggerStats]:
+    """Warm-start `model` (an SB3 PPO) on `venv` (its training env) by DAgger."""
+    expert = AnalyticPolicy(venv)
+    data_obs: list[np.ndarray] = []
+    data_labels: list[np.ndarray] = []
+    stats = []
+    last = None
+    for it in range(iterations):
+        raw, labels, rewards, dones, truncs, success, episodes = rollout(
+            model, venv, expert, steps, it == 0
+        )
+        data_obs.append(raw.reshape(-1, raw.shape[-1]))
+        data_labels.append(labels.reshape(-1, labels.shape[-1]))
+        all_raw = np.concatenate(data_obs)
+        loss = fit_actor(
+            model, _normalize(venv, all_raw), np.concatenate(data_labels), epochs, batch, lr
+        )
+        last = (raw, rewards, dones, truncs)
+        stats.append(DaggerStats(it, len(all_raw), loss, success, episodes))
+        log(
+            f"dagger {it}: {len(all_raw)} samples, action mse {loss:.2e}, "
+            f"rollout success {success:.2f} over {episodes} episodes"
+        )
+    # Critic: returns of the final learner rollout, in the units PPO trains on.
+    assert last is not None
+    raw, rewards, dones, truncs = last
+    gamma = float(model.gamma)
+    if isinstance(venv, VecNormalize) and venv.norm_reward:
+        rewards = rewards / np.sqrt(venv.ret_rms.var + venv.epsilon)
+        rewards = np.clip(rewards, -venv.clip_reward, venv.clip_reward)
+    returns = discounted_returns(rewards, dones, truncs, gamma)
+    fit_critic(
+        model,
+        _normalize(venv, raw.reshape(-1, raw.shape[-1])),
+        returns.reshape(-1),
+        epochs,
+        batch,
+        lr,
+    )
+    return stats
