@@ -38,7 +38,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
     out = tmp_path_factory.mktemp("runs")
     ppo = ["--hp", "n_steps=128", "--hp", "batch_size=64", "--hp", "n_epochs=1"]
-    first = train.main(["--algo", "ppo", "--env", "hopper_env/Balance-v0", "--run-dir", str(out), *TINY, *ppo])
+    first = train.main(
+        ["--algo", "ppo", "--env", "hopper_env/Balance-v0", "--run-dir", str(out), *TINY, *ppo]
+    )
     return {
         "ppo": first,
         "resumed": train.main(["--resume", str(first), "--run-dir", str(out), *TINY]),

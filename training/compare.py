@@ -260,7 +260,10 @@ def hop_gif(policy: Policy, out: Path, length: float = 0.5, seed: int = 0) -> Pa
 def shipped_models() -> list[Path]:
     """Each shipped run's selected checkpoint: best/model.zip if present, else final_model.zip."""
     runs = sorted(p.parent for p in MODELS_DIR.glob("*/config.yaml"))
-    return [r / "best" / "model.zip" if (r / "best" / "model.zip").exists() else r / "final_model.zip" for r in runs]
+    return [
+        r / "best" / "model.zip" if (r / "best" / "model.zip").exists() else r / "final_model.zip"
+        for r in runs
+    ]
 
 
 def main(argv: list[str] | None = None) -> str:

@@ -101,7 +101,9 @@ def fit_actor(model: Any, obs: np.ndarray, labels: np.ndarray, epochs: int, batc
         return float(torch.mean((mean - y) ** 2))
 
 
-def discounted_returns(rewards: np.ndarray, dones: np.ndarray, truncs: np.ndarray, gamma: float) -> np.ndarray:
+def discounted_returns(
+    rewards: np.ndarray, dones: np.ndarray, truncs: np.ndarray, gamma: float
+) -> np.ndarray:
     """Reward-to-go per step (time, env). Where an episode is cut (time limit, or the
     end of the rollout) the tail is bootstrapped as the last reward held for ever,
     r / (1 − γ), as PPO bootstraps time-outs with its critic; a plain truncated sum
@@ -148,15 +150,11 @@ def dagger(
     stats = []
     last = None
     for it in range(iterations):
-        raw, labels, rewards, dones, truncs, success, episodes = rollout(
-            model, venv, expert, steps, it == 0
-        )
+        raw, labels, rewards, dones, truncs, success, episodes = rollout(model, venv, expert, steps, it == 0)
         data_obs.append(raw.reshape(-1, raw.shape[-1]))
         data_labels.append(labels.reshape(-1, labels.shape[-1]))
         all_raw = np.concatenate(data_obs)
-        loss = fit_actor(
-            model, _normalize(venv, all_raw), np.concatenate(data_labels), epochs, batch, lr
-        )
+        loss = fit_actor(model, _normalize(venv, all_raw), np.concatenate(data_labels), epochs, batch, lr)
         last = (raw, rewards, dones, truncs)
         stats.append(DaggerStats(it, len(all_raw), loss, success, episodes))
         log(

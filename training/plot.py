@@ -20,7 +20,6 @@ def main(argv: list[str] | None = None) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     import yaml
 
     def env_of(run: Path) -> str:
