@@ -33,17 +33,24 @@ demo: build ## drop the hopper, hold it upright, print the settled contact
 	$(PY) -m hopper_env.demo
 
 RESIDUAL_HP := --hp learning_rate=1e-4 --hp clip_range=0.1 --hp 'policy_kwargs=dict(net_arch=[128, 128], log_std_init=-3.0)'
+# DAgger warm start, then PPO at a small learning rate and exploration noise.
+DAGGER_HP := --hp learning_rate=1e-5 --hp 'policy_kwargs=dict(net_arch=[128, 128], log_std_init=-4.0)'
+EVAL := --eval-episodes 64 --no-progress-bar
 
-train-balance: build ## train the shipped Balance agent (PPO, 5 M steps, about 7 min on 2 cores)
-	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --eval-freq 250000 --eval-episodes 20
+train-balance: build ## train the shipped Balance agent: PPO from scratch (12 M steps, about 13 min on 2 cores)
+	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --total-timesteps 12000000 --eval-freq 500000 $(EVAL)
 
-train-balance-residual: build ## train the shipped residual Balance agent (about 1.5 min)
+train-balance-dagger: build ## train the shipped DAgger-warm-started Balance agent (about 6 min)
+	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --dagger 6 --total-timesteps 1000000 \
+		--eval-freq 250000 $(EVAL) $(DAGGER_HP)
+
+train-balance-residual: build ## train the shipped residual Balance agent (about 2 min)
 	$(PY) training/train.py --algo ppo --env hopper_env/Balance-v0 --residual 0.1 --total-timesteps 1000000 \
-		--eval-freq 200000 --eval-episodes 20 $(RESIDUAL_HP)
+		--eval-freq 250000 $(EVAL) $(RESIDUAL_HP)
 
-train-hop-residual: build ## train the shipped residual Hop agent (about 3 min)
-	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --residual 0.1 --total-timesteps 1000000 \
-		--eval-freq 200000 --eval-episodes 10 $(RESIDUAL_HP)
+train-hop-residual: build ## train the shipped residual Hop agent, under randomised µ and masses (about 6 min)
+	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --residual 0.1 --total-timesteps 1500000 \
+		--eval-freq 250000 $(EVAL) $(RESIDUAL_HP) --hp 'env_kwargs={mu: [0.3, 0.8], mass_scale: 0.2}'
 
 train-hop-scratch: build ## train the shipped from-scratch Hop agent (about 2 min)
 	$(PY) training/train.py --algo ppo --env hopper_env/Hop-v0 --total-timesteps 1500000 \
@@ -78,4 +85,4 @@ bench: build bench-venv ## simulator benchmark against NumPy and MuJoCo (prints 
 clean: ## remove build outputs and the venv
 	rm -rf target $(VENV)
 
-.PHONY: help venv build compare demo train-balance train-balance-residual train-hop-residual train-hop-scratch paper test-rust test-python lint test bench-venv bench clean
+.PHONY: help venv build compare demo train-balance train-balance-dagger train-balance-residual train-hop-residual train-hop-scratch paper test-rust test-python lint test bench-venv bench clean

@@ -1,5 +1,8 @@
 """Copy what a run needs for the comparison into training/models/<run>/ (small files only).
 
+A run with a best/ checkpoint (highest evaluation success, what compare.py uses)
+ships that one instead of its final model.
+
 python training/ship.py runs/Balance-v0_ppo_0
 """
 
@@ -27,7 +30,10 @@ def main(argv: list[str] | None = None) -> None:
     for run in map(Path, argv if argv is not None else sys.argv[1:]):
         dest = Path(__file__).resolve().parent / "models" / run.name
         dest.mkdir(parents=True, exist_ok=True)
+        has_best = (run / "best" / "model.zip").exists()
         for name in KEEP:
+            if has_best and name in ("final_model.zip", "vecnormalize.pkl"):
+                continue
             src = run / name
             if src.exists():
                 (dest / name).parent.mkdir(parents=True, exist_ok=True)

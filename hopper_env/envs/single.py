@@ -82,7 +82,7 @@ _ARGS_DOC = """
     | `hop_range` | (float, float) | (0.3, 0.7) | Hop: target hop length range [m] |
     | `balanced_tol` | float | 0.01 | ‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖ that counts as balanced |
     | `w_alive`, `w_error`, `w_torque` | float | Balance 1, 1, 0.01; Hop 0, 0.01, 0.01 | reward weights |
-    | `error_scale` | float | 0.1 | Balance: width of the error bonus exp(−(‖err‖ / error_scale)²) |
+    | `error_scale` | float | 0.2 | Balance: scale of the error bonus exp(−‖err‖ / error_scale) |
     | `fall_penalty`, `success_bonus` | float | 100, 100 | terminal rewards |
     | `dt` | float | 2.5e-4 | physics step [s] |
 
@@ -198,7 +198,7 @@ class BalanceEnv(HopperEnv):
 
     `reward = reward_alive + reward_error + reward_torque + reward_terminal`, each term
     also in `info`: `reward_alive` = w_alive (1) per step (0 on the falling step);
-    `reward_error` = w_error exp(−(‖err‖ / error_scale)²) with
+    `reward_error` = w_error exp(−‖err‖ / error_scale) with
     err = (q1 − q1d, q2 − q2d, q̇1, q̇2) (a bonus of up to 1 per step near the target,
     not a penalty: a recovery takes joint rates of several rad/s, which a quadratic
     penalty scores as worse than a slow fall); `reward_torque` = −w_torque a²;

@@ -92,10 +92,13 @@ pub struct TaskConfig {
     /// bonus per step would make standing still worth more than landing (a first
     /// residual agent learned exactly that).
     pub w_alive: Real,
-    /// Balance: the error term is a bonus w_error exp(−(‖err‖ / error_scale)²), not a
+    /// Balance: the error term is a bonus w_error exp(−‖err‖ / error_scale), not a
     /// quadratic penalty: recovering from a perturbation takes joint rates of several
     /// rad/s (‖err‖ ≈ 3), and −‖err‖² made the analytic controller's own recoveries
-    /// score below a slow fall (PPO learned to fall slowly).
+    /// score below a slow fall (PPO learned to fall slowly). The exponential of the
+    /// norm (not of its square) keeps a slope both far away (a wrong posture, ‖err‖ ≈
+    /// 0.4) and inside the 0.01 recovery tolerance; a Gaussian of width 0.1 was flat
+    /// at 0.4, and PPO balanced in one posture whatever the target.
     pub w_error: Real,
     pub error_scale: Real,
     pub w_torque: Real,
@@ -126,7 +129,7 @@ impl TaskConfig {
             balanced_tol: 1e-2,
             w_alive: 1.0,
             w_error: 1.0,
-            error_scale: 0.1,
+            error_scale: 0.2,
             w_torque: 1e-2,
             fall_penalty: 100.0,
             success_bonus: 100.0,
@@ -667,7 +670,7 @@ fn step_env(
     }
     let alive = if term && (ep.fell || ep.diverged) { 0.0 } else { cfg.w_alive };
     let error_term = match cfg.kind {
-        TaskKind::Balance => cfg.w_error * (-(err / cfg.error_scale).powi(2)).exp(),
+        TaskKind::Balance => cfg.w_error * (-err / cfg.error_scale).exp(),
         // Hop: distance still to go, from the foot to its target.
         TaskKind::Hop => -cfg.w_error * (s[state::X] - ep.x_start - ep.target).abs(),
     };

@@ -1,21 +1,28 @@
 args:
   algo: ppo
   checkpoint_freq: 500000
+  dagger: 0
   env: hopper_env/Balance-v0
-  eval_episodes: 20
-  eval_freq: 250000
+  eval_episodes: 64
+  eval_freq: 500000
   hyperparams: {}
   n_envs: null
   progress_bar: false
   residual: 0.0
+  resume: null
   run_dir: runs
   run_name: null
   seed: 0
   threads: 2
-  total_timesteps: null
+  total_timesteps: 12000000
 hyperparams:
   batch_size: 4096
   clip_range: 0.2
+  dagger:
+    batch: 1024
+    epochs: 30
+    lr: 0.001
+    steps: 1250
   ent_coef: 0.0
   env_kwargs: {}
   gae_lambda: 0.98
@@ -27,4 +34,4 @@ hyperparams:
   normalize: true
   policy: MlpPolicy
   policy_kwargs: dict(net_arch=[128, 128], log_std_init=-2.0)
-  total_timesteps: 5000000
+  total_timesteps: 12000000

@@ -1,9 +1,10 @@
 args:
   algo: ppo
   checkpoint_freq: 500000
+  dagger: 0
   env: hopper_env/Balance-v0
-  eval_episodes: 20
-  eval_freq: 200000
+  eval_episodes: 64
+  eval_freq: 250000
   hyperparams:
     clip_range: 0.1
     learning_rate: 0.0001
@@ -11,6 +12,7 @@ args:
   n_envs: null
   progress_bar: false
   residual: 0.1
+  resume: null
   run_dir: runs
   run_name: null
   seed: 0
@@ -19,6 +21,11 @@ args:
 hyperparams:
   batch_size: 4096
   clip_range: 0.1
+  dagger:
+    batch: 1024
+    epochs: 30
+    lr: 0.001
+    steps: 1250
   ent_coef: 0.0
   env_kwargs: {}
   gae_lambda: 0.98

@@ -1,26 +1,42 @@
 args:
   algo: ppo
   checkpoint_freq: 500000
+  dagger: 0
   env: hopper_env/Hop-v0
-  eval_episodes: 10
-  eval_freq: 200000
+  eval_episodes: 64
+  eval_freq: 250000
   hyperparams:
     clip_range: 0.1
+    env_kwargs:
+      mass_scale: 0.2
+      mu:
+      - 0.3
+      - 0.8
     learning_rate: 0.0001
     policy_kwargs: dict(net_arch=[128, 128], log_std_init=-3.0)
   n_envs: null
   progress_bar: false
   residual: 0.1
+  resume: null
   run_dir: runs
   run_name: null
   seed: 0
   threads: 2
-  total_timesteps: 1000000
+  total_timesteps: 1500000
 hyperparams:
   batch_size: 4096
   clip_range: 0.1
+  dagger:
+    batch: 1024
+    epochs: 30
+    lr: 0.001
+    steps: 1250
   ent_coef: 0.0
-  env_kwargs: {}
+  env_kwargs:
+    mass_scale: 0.2
+    mu:
+    - 0.3
+    - 0.8
   gae_lambda: 0.98
   gamma: 0.998
   learning_rate: 0.0001
@@ -30,4 +46,4 @@ hyperparams:
   normalize: true
   policy: MlpPolicy
   policy_kwargs: dict(net_arch=[128, 128], log_std_init=-3.0)
-  total_timesteps: 1000000
+  total_timesteps: 1500000
