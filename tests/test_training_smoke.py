@@ -43,7 +43,10 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     )
     return {
         "ppo": first,
-        "resumed": train.main(["--resume", str(first), "--run-dir", str(out), *TINY]),
+        # --env is ignored: a resumed run keeps the task of the run it continues.
+        "resumed": train.main(
+            ["--resume", str(first), "--env", "hopper_env/Hop-v0", "--run-dir", str(out), *TINY]
+        ),
         "dagger": train.main(
             [
                 "--algo",
@@ -112,7 +115,8 @@ def test_training_runs_write_a_reproducible_run_folder(runs: dict[str, Path]) ->
     # --resume continues the step count of the run it starts from.
     from stable_baselines3 import PPO
 
-    assert yaml.safe_load((runs["resumed"] / "config.yaml").read_text())["args"]["resume"] == str(runs["ppo"])
+    resumed = yaml.safe_load((runs["resumed"] / "config.yaml").read_text())
+    assert resumed["args"]["resume"] == str(runs["ppo"]) and resumed["args"]["env"] == "hopper_env/Balance-v0"
     assert PPO.load(runs["resumed"] / "final_model.zip").num_timesteps >= 1024
     # --dagger: one record per iteration, the aggregated data set growing by 2 envs x 60 steps.
     stats = json.loads((runs["dagger"] / "dagger.json").read_text())

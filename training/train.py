@@ -43,8 +43,9 @@ class Args:
     residual: float = 0.0
     """> 0: residual policy on top of the analytic controller, with this action scale"""
     resume: str | None = None
-    """continue training the final model of this run folder (with its VecNormalize
-    statistics and hyperparameters); the budget is then the number of extra steps"""
+    """continue training the final model of this run folder (its algorithm, env,
+    residual scale, hyperparameters and VecNormalize statistics); the budget is then
+    the number of extra steps"""
     dagger: int = 0
     """> 0 (PPO only): warm-start the policy by this many DAgger iterations from the
     analytic controller (training/imitate.py) before PPO"""
@@ -117,11 +118,22 @@ def parse_args(argv: list[str] | None = None) -> Args:
 
 
 def resolve_config(args: Args) -> dict[str, Any]:
-    """YAML defaults for the env id, then command-line overrides."""
-    table = yaml.safe_load((Path(__file__).parent / "hyperparams" / f"{args.algo}.yml").read_text())
-    if args.env not in table:
-        raise SystemExit(f"no hyperparameters for {args.env} in {args.algo}.yml")
-    cfg = {**table["default"], **table[args.env], **args.hyperparams}
+    """YAML defaults for the env id, then command-line overrides. A resumed run takes
+    its algorithm, env, residual scale and hyperparameters from the run it continues
+    (sets them on `args`), so that it trains the same task with the same settings."""
+    if args.resume:
+        prev = yaml.safe_load((Path(args.resume) / "config.yaml").read_text())
+        args.algo, args.env, args.residual = (
+            prev["args"]["algo"],
+            prev["args"]["env"],
+            prev["args"]["residual"],
+        )
+        cfg = {**prev["hyperparams"], **args.hyperparams}
+    else:
+        table = yaml.safe_load((Path(__file__).parent / "hyperparams" / f"{args.algo}.yml").read_text())
+        if args.env not in table:
+            raise SystemExit(f"no hyperparameters for {args.env} in {args.algo}.yml")
+        cfg = {**table["default"], **table[args.env], **args.hyperparams}
     if args.total_timesteps is not None:
         cfg["total_timesteps"] = args.total_timesteps
     if args.n_envs is not None:
