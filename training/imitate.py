@@ -31,7 +31,8 @@ class DaggerStats:
     loss: float
     """mean squared action error (fractions of the torque limit) after the fit"""
     success: float
-    """success rate of the episodes that ended during this iteration's rollout"""
+    """success rate of the episodes that ended during this iteration's rollout
+    (iteration 0: the controller's; later: the learner's after the previous fit)"""
     episodes: int
 
 
@@ -166,6 +167,7 @@ def dagger(
     raw, rewards, dones, truncs = last
     gamma = float(model.gamma)
     if isinstance(venv, VecNormalize) and venv.norm_reward:
+        # VecNormalize.normalize_reward, kept in float64 (that one casts to float32)
         rewards = rewards / np.sqrt(venv.ret_rms.var + venv.epsilon)
         rewards = np.clip(rewards, -venv.clip_reward, venv.clip_reward)
     returns = discounted_returns(rewards, dones, truncs, gamma)
