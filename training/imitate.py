@@ -78,28 +78,38 @@ def rollout(model: Any, venv: Any, expert: AnalyticPolicy, steps: int, use_exper
     )
 
 
+def _regress(
+    params: list, predict: Any, x: Any, y: Any, epochs: int, batch: int, lr: float, seed: int, decay: bool
+) -> None:
+    """Minibatch Adam on the mean squared error of `predict(x)` against `y`."""
+    opt = torch.optim.Adam(params, lr=lr)
+    gen = torch.Generator().manual_seed(seed)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs, eta_min=lr / 50) if decay else None
+    for _ in range(epochs):
+        for idx in torch.randperm(len(x), generator=gen).split(batch):
+            loss = torch.mean((predict(x[idx]) - y[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        if sched is not None:
+            sched.step()
+
+
 def fit_actor(model: Any, obs: np.ndarray, labels: np.ndarray, epochs: int, batch: int, lr: float) -> float:
     policy = model.policy
     params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
     if not policy.share_features_extractor:
         params += list(policy.pi_features_extractor.parameters())
-    opt = torch.optim.Adam(params, lr=lr)
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(labels, dtype=torch.float32)
-    gen = torch.Generator().manual_seed(0)
+
+    def mean(o: Any) -> Any:
+        return policy.get_distribution(o).distribution.mean
+
     # Cosine decay: the balanced state needs sub-N m accuracy near equilibrium.
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs, eta_min=lr / 50)
-    for _ in range(epochs):
-        for idx in torch.randperm(len(x), generator=gen).split(batch):
-            mean = policy.get_distribution(x[idx]).distribution.mean
-            loss = torch.mean((mean - y[idx]) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-        sched.step()
+    _regress(params, mean, x, y, epochs, batch, lr, seed=0, decay=True)
     with torch.no_grad():
-        mean = torch.cat([policy.get_distribution(c).distribution.mean for c in x.split(65536)])
-        return float(torch.mean((mean - y) ** 2))
+        return float(torch.mean((torch.cat([mean(c) for c in x.split(65536)]) - y) ** 2))
 
 
 def discounted_returns(
@@ -122,16 +132,11 @@ def discounted_returns(
 def fit_critic(model: Any, obs: np.ndarray, targets: np.ndarray, epochs: int, batch: int, lr: float) -> None:
     policy = model.policy
     params = list(policy.mlp_extractor.value_net.parameters()) + list(policy.value_net.parameters())
-    opt = torch.optim.Adam(params, lr=lr)
     x = torch.as_tensor(obs, dtype=torch.float32)
     y = torch.as_tensor(targets, dtype=torch.float32)
-    gen = torch.Generator().manual_seed(1)
-    for _ in range(epochs):
-        for idx in torch.randperm(len(x), generator=gen).split(batch):
-            loss = torch.mean((policy.predict_values(x[idx]).squeeze(-1) - y[idx]) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+    _regress(
+        params, lambda o: policy.predict_values(o).squeeze(-1), x, y, epochs, batch, lr, seed=1, decay=False
+    )
 
 
 def dagger(
