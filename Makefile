@@ -44,6 +44,10 @@ EVAL := --eval-episodes 64 --no-progress-bar
 train-balance: build ## train the shipped Balance agent: PPO from scratch (12 M steps, about 13 min on 2 cores)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v0 --total-timesteps 12000000 --eval-freq 500000 $(EVAL)
 
+SEED ?= 0
+train-balance-v1: build ## train the pure-RL Balance-v1 agent, SEED=0|1|2 (PPO, linear actor, 12 M steps at 100 Hz; about 15 min on 2 cores)
+	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v1 --seed $(SEED) --eval-freq 500000 $(EVAL)
+
 train-balance-dagger: build ## train the shipped DAgger-warm-started Balance agent (about 6 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v0 --dagger 6 --total-timesteps 1000000 \
 		--eval-freq 250000 $(EVAL) $(DAGGER_HP)
@@ -125,4 +129,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build compare demo train-balance train-balance-dagger train-balance-residual train-hop-residual train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

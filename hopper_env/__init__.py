@@ -31,13 +31,17 @@ from hopper_env._core import (
     sine_reference,
 )
 
-for _name, _cls in (("Balance", "BalanceEnv"), ("Hop", "HopEnv")):
-    _id = f"hopper_env/{_name}-v0"
-    if _id not in _gym.registry:
+# Old versions stay registered (Gymnasium's convention); see each env's Version History.
+for _id, _cls in (
+    ("Balance-v0", "Balance"),
+    ("Balance-v1", "BalanceV1"),
+    ("Hop-v0", "Hop"),
+):
+    if f"hopper_env/{_id}" not in _gym.registry:
         _gym.register(
-            id=_id,
-            entry_point=f"hopper_env.envs:{_cls}",
-            vector_entry_point=f"hopper_env.envs:{_name}VectorEnv",
+            id=f"hopper_env/{_id}",
+            entry_point=f"hopper_env.envs:{_cls}Env",
+            vector_entry_point=f"hopper_env.envs:{_cls}VectorEnv",
             disable_env_checker=False,
         )
 

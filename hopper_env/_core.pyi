@@ -438,8 +438,6 @@ class TaskBatch:
     once); each call fills them in place with the GIL released.
     """
 
-    obs_dim: int
-    """Length of one observation."""
     reward_terms: list[str]
     """Names of the reward terms: the columns of `step`'s `terms`."""
     metric_names: list[str]
@@ -449,11 +447,21 @@ class TaskBatch:
     max_target_q2: float
     """Largest |q2d| a Balance target may ask for [rad]."""
     obs_names: list[str]
-    """Names of the observation's components, in index order."""
+    """Names of the observation's components, in index order (the latest version's; an env
+    of version v observes the first `observation_dim(v)`)."""
     obs_low: list[float]
     """Lower bounds of the observation space."""
     obs_high: list[float]
     """Upper bounds of the observation space."""
+    @property
+    def obs_dim(self) -> int:
+        """Length of this batch's observations: the first `obs_dim` of `obs_names`."""
+    @property
+    def version(self) -> int:
+        """The env version the batch was made for (0 or 1; see the env docstrings)."""
+    @staticmethod
+    def observation_dim(version: int) -> int:
+        """Observation length of env version `version`."""
     @staticmethod
     def options() -> list[dict[str, Any]]:
         """The option table: one dict per option (`name`, `kind`, `unit`, `task`, `doc`,
@@ -467,13 +475,14 @@ class TaskBatch:
         options: dict[str, Any] | None = None,
         *,
         num_threads: int = 1,
+        version: int = 0,
     ) -> Self:
         """`num_envs` environments of `task` ("balance" or "hop") configured by `options` (the env
         keywords: control_rate, torque_limit, params, mu, noise, pushes, ...); `num_threads` 0
-        uses all cores, 1 steps serially.
+        uses all cores, 1 steps serially; `version` is the env version (Balance: 0 or 1, Hop: 0).
 
-        Raises ValueError for an unknown task, num_envs < 1, num_threads < 0 or an invalid option
-        value, TypeError for an unknown option or one of the wrong type.
+        Raises ValueError for an unknown task or version, num_envs < 1, num_threads < 0 or an
+        invalid option value, TypeError for an unknown option or one of the wrong type.
         """
     def get_snapshot(self) -> bytes:
         """The exact state of every environment (robot, episode, random stream), as bytes:

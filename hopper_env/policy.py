@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from hopper_env._core import AnalyticController, Params
-from hopper_env.envs.core import OBS_DIM, OBS_INDEX
+from hopper_env._core import AnalyticController, Params, TaskBatch
+from hopper_env.envs.core import OBS_INDEX
 
 # What the controller reads of an observation: the joint state (x … q̇2, the first
 # eight components, as in the simulator's state), the contact switch and the target.
@@ -38,7 +38,8 @@ def _hopper_env(env: Any) -> Any:
                 "vec_normalize.get_original_obs()"
             )
         space = getattr(env, "observation_space", None)
-        if isinstance(space, spaces.Box) and space != observation_space():
+        version = _hopper_env(inner)._task.version
+        if isinstance(space, spaces.Box) and space != observation_space(version):
             raise TypeError(
                 f"AnalyticPolicy cannot read the observations of {name} (its observation space differs)"
             )
@@ -53,22 +54,24 @@ def _hopper_env(env: Any) -> Any:
     raise TypeError(f"not a hopper_env environment: {type(env).__name__}")
 
 
-def _task_config(env: Any) -> tuple[str, dict[str, Any], Params]:
-    """(task, resolved options, nominal params) of a hopper env, vector env or SB3 VecEnv."""
+def _task_config(env: Any) -> tuple[str, int, dict[str, Any], Params]:
+    """(task, env version, resolved options, nominal params) of a hopper env, vector env
+    or SB3 VecEnv."""
     h = _hopper_env(env)
     kind = getattr(h, "task", None) or getattr(type(h), "task", None)
-    return kind, h._task.config(), h._task.params
+    return kind, h._task.version, h._task.config(), h._task.params
 
 
 class AnalyticPolicy:
     """The analytic controller as a policy with SB3's signature.
 
     ``predict(observation, state=None, episode_start=None, deterministic=True)``
-    returns ``(actions, state)`` for one observation of shape ``(12,)`` (action
-    ``(1,)``) or a batch ``(N, 12)`` (actions ``(N, 1)``), exactly as a trained SB3
-    model does, so evaluation code treats both alike. It reads the observation the
-    environment gives (noise and all): joint state and contact (indices 0–8) and the
-    target (11). Its phase per env (balance / launch / flight / landing) restarts
+    returns ``(actions, state)`` for one observation of the env's shape (``(12,)`` for
+    the v0 envs, ``(16,)`` for Balance-v1; action ``(1,)``) or a batch ``(N, 12)`` /
+    ``(N, 16)`` (actions ``(N, 1)``), exactly as a trained SB3 model does, so evaluation
+    code treats both alike. It reads the observation the environment gives (noise and
+    all): joint state and contact (indices 0–8) and the target (11), which every
+    version has. Its phase per env (balance / launch / flight / landing) restarts
     where ``episode_start`` is True; without ``episode_start`` it restarts on the
     first call and wherever the target changes (call ``reset()`` between episodes
     that share a target).
@@ -79,7 +82,8 @@ class AnalyticPolicy:
     """
 
     def __init__(self, env: Any, *, landing_q2: float = 0.0) -> None:
-        self.task, cfg, self.params = _task_config(env)
+        self.task, version, cfg, self.params = _task_config(env)
+        self.obs_dim = TaskBatch.observation_dim(version)
         if self.task not in ("balance", "hop"):
             raise TypeError(f"unknown hopper task {self.task!r}")
         self.control_period = 1.0 / float(cfg["control_rate"])
@@ -119,8 +123,9 @@ class AnalyticPolicy:
         obs = np.asarray(observation)
         single = obs.ndim == 1
         obs2 = obs.reshape(-1, obs.shape[-1]).astype(np.float64)
-        if obs2.shape[1] != OBS_DIM:
-            raise ValueError(f"observation: expected shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}")
+        if obs2.shape[1] != self.obs_dim:
+            d = self.obs_dim
+            raise ValueError(f"observation: expected shape ({d},) or (N, {d}), got {obs.shape}")
         n = obs2.shape[0]
         targets = obs2[:, _TARGET]
         if self._ctrl is None or len(self._ctrl) != n:

@@ -30,11 +30,13 @@ from hopper_env.envs.core import (
 from hopper_env.envs.render import Renderer
 from hopper_env.policy import AnalyticPolicy
 
+# Env id -> (core task, env version).
 _TASKS = {
-    "hopper_env/Balance-v0": "balance",
-    "hopper_env/Hop-v0": "hop",
-    "balance": "balance",
-    "hop": "hop",
+    "hopper_env/Balance-v0": ("balance", 0),
+    "hopper_env/Balance-v1": ("balance", 1),
+    "hopper_env/Hop-v0": ("hop", 0),
+    "balance": ("balance", 0),
+    "hop": ("hop", 0),
 }
 
 
@@ -65,7 +67,7 @@ class HopperVecEnv(Snapshots, VecEnv):
     ) -> None:
         if env_id not in _TASKS:
             raise ValueError(f"env_id must be one of {sorted(_TASKS)}, got {env_id!r}")
-        self.task = _TASKS[env_id]
+        self.task, self.version = _TASKS[env_id]
         num_envs = check_int(num_envs, "num_envs", 1, I64_MAX)
         num_threads = check_int(num_threads, "num_threads", 0, I64_MAX)
         self._init_args = {
@@ -75,11 +77,13 @@ class HopperVecEnv(Snapshots, VecEnv):
             "render_mode": render_mode,
             **options,
         }
-        self._task = TaskBatch(num_envs, self.task, dict(options), num_threads=num_threads)
-        self._buf = Buffers(num_envs)
+        self._task = TaskBatch(
+            num_envs, self.task, dict(options), num_threads=num_threads, version=self.version
+        )
+        self._buf = Buffers(num_envs, self._task.obs_dim)
         self.render_mode = render_mode
         self._renderer: Renderer | None = None
-        super().__init__(num_envs, observation_space(), action_space())
+        super().__init__(num_envs, observation_space(self.version), action_space())
         self._actions: np.ndarray | None = None
         self._needs_reset = True
 

@@ -13,7 +13,7 @@ import pytest
 
 import hopper_env
 from hopper_env._core import TaskBatch
-from hopper_env.envs import BalanceEnv, HopEnv
+from hopper_env.envs import BalanceEnv, BalanceV1Env, HopEnv
 from hopper_env.envs.core import OBS_HIGH, OBS_LOW, OBS_NAMES
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,7 +24,8 @@ def _number(text: str) -> float:
     text = text.strip().strip("$").replace("−", "-")
     text = text.split("=")[-1].strip()
     if text.endswith("π"):
-        return float(text[:-1] or 1) * math.pi
+        k = {"": "1", "-": "-1"}.get(text[:-1], text[:-1])
+        return float(k) * math.pi
     m = re.fullmatch(r"([\d.]+) \\times 10\^\{?(-?\d+)\}?", text)
     return float(m.group(1)) * 10 ** int(m.group(2)) if m else float(text)
 
@@ -44,15 +45,17 @@ def _rows(doc: str, header: str) -> list[list[str]]:
     return rows[1:]  # without the header row
 
 
-@pytest.mark.parametrize("cls", [BalanceEnv, HopEnv])
+@pytest.mark.parametrize("cls", [BalanceEnv, BalanceV1Env, HopEnv])
 def test_observation_table_matches_the_core_layout_and_space(cls: type) -> None:
     rows = _rows(cls.__doc__, "## Observation Space")
-    assert [int(r[0]) for r in rows] == list(range(len(OBS_NAMES)))
+    d = TaskBatch.observation_dim(cls.version)
+    assert [int(r[0]) for r in rows] == list(range(d)) and d <= len(OBS_NAMES)
+    assert f"`Box({d},)`" in cls.__doc__
     env = cls()
-    np.testing.assert_allclose([_number(r[2]) for r in rows], OBS_LOW, rtol=1e-6)
-    np.testing.assert_allclose([_number(r[3]) for r in rows], OBS_HIGH, rtol=1e-6)
-    np.testing.assert_array_equal(env.observation_space.low, OBS_LOW)
-    np.testing.assert_array_equal(env.observation_space.high, OBS_HIGH)
+    np.testing.assert_allclose([_number(r[2]) for r in rows], OBS_LOW[:d], rtol=1e-6)
+    np.testing.assert_allclose([_number(r[3]) for r in rows], OBS_HIGH[:d], rtol=1e-6)
+    np.testing.assert_array_equal(env.observation_space.low, OBS_LOW[:d])
+    np.testing.assert_array_equal(env.observation_space.high, OBS_HIGH[:d])
 
 
 @pytest.mark.parametrize(("cls", "task"), [(BalanceEnv, "balance"), (HopEnv, "hop")])

@@ -16,7 +16,8 @@ import hopper_env
 from hopper_env import AnalyticPolicy
 from hopper_env.envs import BalanceEnv, HopEnv
 
-IDS = ["hopper_env/Balance-v0", "hopper_env/Hop-v0"]
+IDS = ["hopper_env/Balance-v0", "hopper_env/Balance-v1", "hopper_env/Hop-v0"]
+OBS_DIMS = {"hopper_env/Balance-v0": 12, "hopper_env/Balance-v1": 16, "hopper_env/Hop-v0": 12}
 
 
 def make_vec(env_id: str, n: int, **kw):
@@ -39,9 +40,10 @@ def test_sb3_check_env(env_id: str) -> None:
     pytest.importorskip("stable_baselines3")  # not in the oldest-Gymnasium and RLlib venvs
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
+    env = gym.make(env_id).unwrapped  # an old version's id warns "out of date" (Gymnasium's convention)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sb3_check(gym.make(env_id).unwrapped, warn=True)
+        sb3_check(env, warn=True)
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -53,7 +55,7 @@ def test_registration_and_native_vector_env(env_id: str) -> None:
     assert venv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
     assert venv.single_action_space == gym.spaces.Box(-1, 1, (1,), np.float32)
     obs, _info = venv.reset(seed=0)
-    assert obs.shape == (3, 12) and obs.dtype == np.float32
+    assert obs.shape == (3, OBS_DIMS[env_id]) and obs.dtype == np.float32
     assert venv.observation_space.contains(obs)
 
 
@@ -234,6 +236,69 @@ def test_each_termination_condition_fires() -> None:
     obs, _ = env.reset(seed=0, options={"state": start})
     _, _r, te, tr, info = env.step(np.zeros(1, np.float32))
     assert te and info["diverged"] and info["reward_terminal"] == -100.0
+
+
+# --- Balance-v1 -----------------------------------------------------------------------------------
+
+
+def test_balance_v1_extends_v0_and_its_goal_components_are_exact() -> None:
+    """v1's first 12 components are v0's, bit for bit, noise and all (the noise draws do
+    not depend on the version); 12–15 are q1 − q1d, q2 − q2d, q1d and Ẋ of the true state
+    when there is no noise."""
+    noisy = dict(noise_pos=0.003, noise_vel=0.03, push_rate=1.0)
+    runs = {}
+    for env_id in ("hopper_env/Balance-v0", "hopper_env/Balance-v1"):
+        venv = make_vec(env_id, 3, **noisy)
+        rng = np.random.default_rng(4)
+        obs, _ = venv.reset(seed=11)
+        seq = [obs]
+        for _ in range(300):
+            obs, *_ = venv.step(rng.uniform(-0.2, 0.2, (3, 1)).astype(np.float32))
+            seq.append(obs)
+        runs[env_id] = np.array(seq)
+    np.testing.assert_array_equal(runs["hopper_env/Balance-v1"][..., :12], runs["hopper_env/Balance-v0"])
+
+    env = gym.make("hopper_env/Balance-v1").unwrapped
+    obs, _ = env.reset(seed=3)
+    for _ in range(40):
+        obs, *_ = env.step(np.array([0.05], np.float32))
+    s = env._task.state(0)  # true state (x, y, q1, q2, ẋ, ẏ, q̇1, q̇2, u)
+    q2d = float(obs[11])
+    q1d = hopper_env.balanced_q1(q2d)
+    p = env._task.params
+    c4, c5, c = p.m1 * p.lc1 + p.m2 * p.l1, p.m2 * p.lc2, p.m1 + p.m2
+    xdot = -(c4 * np.sin(s[2]) * s[6] + c5 * np.sin(s[2] + s[3]) * (s[6] + s[7])) / c  # d/dt of eq 8
+    expected = np.array([s[2] - q1d, s[3] - q2d, q1d, xdot], np.float32)
+    np.testing.assert_allclose(obs[12:], expected, rtol=1e-6, atol=1e-6)
+
+
+def test_analytic_policy_acts_identically_through_balance_v0_and_v1() -> None:
+    """The controller reads components 0–8 and 11, which both versions share."""
+    metrics = {}
+    for env_id in ("hopper_env/Balance-v0", "hopper_env/Balance-v1"):
+        venv = make_vec(env_id, 16)
+        pol = AnalyticPolicy(venv)
+        obs, _ = venv.reset(seed=77)
+        returns = np.zeros(16)
+        for _ in range(1250):  # one 5 s episode at 250 Hz
+            a, _ = pol.predict(obs)
+            obs, r, *_ = venv.step(a)
+            returns += r
+        metrics[env_id] = returns
+    np.testing.assert_array_equal(metrics["hopper_env/Balance-v0"], metrics["hopper_env/Balance-v1"])
+    with pytest.raises(ValueError, match=r"expected shape \(16,\)"):
+        AnalyticPolicy(gym.make("hopper_env/Balance-v1")).predict(np.zeros(12, np.float32))
+
+
+def test_versions_are_checked() -> None:
+    from hopper_env._core import TaskBatch
+
+    assert (TaskBatch.observation_dim(0), TaskBatch.observation_dim(1)) == (12, 16)
+    assert TaskBatch(2, "balance", version=1).obs_dim == 16
+    with pytest.raises(ValueError, match="hop has versions 0 to 0, got 1"):
+        TaskBatch(1, "hop", version=1)
+    with pytest.raises(ValueError, match="version"):
+        TaskBatch(1, "balance", version=-1)
 
 
 # --- the analytic baseline ----------------------------------------------------------------------

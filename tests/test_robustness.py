@@ -101,7 +101,7 @@ def test_masked_arrays_are_refused() -> None:
 
 def test_task_batch_refuses_read_only_buffers_and_survives_aliased_ones() -> None:
     tb = TaskBatch(2, "balance")
-    b = Buffers(2)
+    b = Buffers(2, tb.obs_dim)
     for i in range(2):
         tb.reset(i, b.obs, seed=i)
     state = tb.state(0)
@@ -157,14 +157,17 @@ def test_simulator_controller_and_task_batch_snapshots_continue_bit_identically(
         assert c.phases() == ctrl.phases()
     assert ctrl.phases()[0] == "landing"
 
-    tb = TaskBatch(3, "balance", {"noise_pos": 0.002, "push_rate": 2.0, "mass_scale": 0.2})
-    b = Buffers(3)
+    # Balance-v1's batch: the version (its observation size) travels with the snapshot.
+    tb = TaskBatch(3, "balance", {"noise_pos": 0.002, "push_rate": 2.0, "mass_scale": 0.2}, version=1)
+    b = Buffers(3, tb.obs_dim)
     for i in range(3):
         tb.reset(i, b.obs, seed=10 + i)
     b.actions[:] = [0.1, -0.2, 0.0]
     for _ in range(200):
         b.step(tb, same_step=True)
-    tb2, b2 = pickle.loads(pickle.dumps(tb)), Buffers(3)
+    tb2 = pickle.loads(pickle.dumps(tb))
+    assert (tb2.version, tb2.obs_dim) == (1, 16)
+    b2 = Buffers(3, tb2.obs_dim)
     b2.actions[:] = b.actions
     for _ in range(1500):
         b.step(tb, same_step=True)

@@ -92,6 +92,10 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 *ppo,
             ]
         ),
+        # The pure-RL Balance-v1 recipe of ppo.yml: linear actor, trained at 100 Hz.
+        "balance_v1": train.main(
+            ["--algo", "ppo", "--env", "hopper_env/Balance-v1", "--run-dir", str(out), *TINY, *ppo]
+        ),
     }
 
 
@@ -124,6 +128,13 @@ def test_training_runs_write_a_reproducible_run_folder(runs: dict[str, Path]) ->
     assert all(s["loss"] < 1.0 for s in stats)
     assert json.loads((runs["dagger"] / "timing.json").read_text())["dagger_time_s"] > 0
     assert yaml.safe_load((runs["residual"] / "config.yaml").read_text())["args"]["residual"] == 0.3
+    # Balance-v1: the actor is linear (no hidden layer), the critic is not; it trains at
+    # 100 Hz and validates (picks its checkpoint) at the task's own 250 Hz.
+    v1 = PPO.load(runs["balance_v1"] / "final_model.zip")
+    assert v1.observation_space.shape == (16,)
+    assert len(v1.policy.mlp_extractor.policy_net) == 0 and len(v1.policy.mlp_extractor.value_net) > 0
+    hp = yaml.safe_load((runs["balance_v1"] / "config.yaml").read_text())["hyperparams"]
+    assert hp["env_kwargs"] == {"control_rate": 100} and hp["eval_env_kwargs"] == {}
     # Each module of the package is imported under its one name.
     assert "training.imitate" in sys.modules and "imitate" not in sys.modules
 
@@ -150,6 +161,7 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
             "--models",
             str(runs["ppo"] / "final_model.zip"),
             str(runs["residual"] / "final_model.zip"),
+            str(runs["balance_v1"] / "final_model.zip"),
             "--episodes",
             "2",
             "--quick",
@@ -160,6 +172,8 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
     report = (tmp_path / "report.md").read_text()
     assert "| analytic |" in text and "Balance-v0_ppo_0" in text
     assert "Hop-v0_ppo_residual_0" in report and "### friction µ" in report
+    # The v1 agent runs in its own version, beside the analytic controller in v0.
+    assert "Balance-v1_ppo_0" in report and "`hopper_env/Balance-v0`, `hopper_env/Balance-v1`" in report
     assert list(tmp_path.glob("*.png")) and list(tmp_path.glob("hop_*.gif"))
 
 

@@ -73,6 +73,9 @@ class Policy:
 
     name: str
     task: str | None = None
+    #: The env version the policy acts in (its observation); None: the task's v0. Every
+    #: version runs the same episodes for the same seeds (v1 only adds observations).
+    env_id: str | None = None
 
     def bind(self, venv: Any) -> Any:
         """Called once per evaluation env; returns the env to step (`venv` or a wrapper
@@ -108,6 +111,7 @@ class Trained(Policy):
         self.algo = args["algo"]
         self.residual = float(args.get("residual", 0.0))
         self.task = "balance" if "Balance" in args["env"] else "hop"
+        self.env_id = args["env"]
         # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
         # with its own normalisation statistics) when it has one.
         self.name = run.name if path.name in ("final_model.zip", "model.zip") else f"{run.name}/{path.stem}"
@@ -142,6 +146,11 @@ class Trained(Policy):
         return a
 
 
+def env_of(policy: Policy, task: str) -> str:
+    """The env id `policy` is evaluated in for `task`."""
+    return policy.env_id or f"hopper_env/{task.capitalize()}-v0"
+
+
 def load_policies(models: list[Path]) -> list[Policy]:
     return [Analytic()] + [Trained(p) for p in models]
 
@@ -157,7 +166,7 @@ def evaluate(policy: Policy, task: str, cond: Condition, episodes: int, seed: in
     targets: list[float | None] = [None] * episodes
     if task == "hop":
         targets = [HOP_LENGTHS[i % len(HOP_LENGTHS)] for i in range(episodes)]
-    venv = policy.bind(HopperVecEnv(f"hopper_env/{task.capitalize()}-v0", episodes, **opts))
+    venv = policy.bind(HopperVecEnv(env_of(policy, task), episodes, **opts))
     venv.seed(seed)
     venv.set_options([{"target": t} if t is not None else {} for t in targets])
     obs = venv.reset()
@@ -286,6 +295,9 @@ def main(argv: list[str] | None = None) -> str:
     ap.add_argument("--episodes", type=int, default=50, help="episodes per policy and condition")
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--quick", action="store_true", help="nominal and one sweep point only")
+    ap.add_argument(
+        "--tasks", nargs="+", choices=["balance", "hop"], default=["balance", "hop"], help="tasks to compare"
+    )
     ap.add_argument("--no-gif", action="store_true")
     ap.add_argument(
         "--no-progress", action="store_true", help="no progress bar (it is off when stderr is not a terminal)"
@@ -317,13 +329,13 @@ def main(argv: list[str] | None = None) -> str:
 
     work = [
         (task, cond, p)
-        for task in ("balance", "hop")
+        for task in args.tasks
         for cond in task_conditions(task, args.quick)
         for p in policies
         if p.task in (None, task)
     ]
     bar = tqdm(total=len(work), unit="eval", disable=args.no_progress or not sys.stderr.isatty())
-    for task in ("balance", "hop"):
+    for task in args.tasks:
         pols = [p for p in policies if p.task in (None, task)]
         results: dict[str, list[tuple[Condition, str, dict[str, float]]]] = {}
         for cond in task_conditions(task, args.quick):
@@ -332,9 +344,12 @@ def main(argv: list[str] | None = None) -> str:
                 m = evaluate(p, task, cond, args.episodes, args.seed)
                 results.setdefault(cond.sweep, []).append((cond, p.name, summarise(task, m)))
                 bar.update()
-        if task == "hop":
+        if task == args.tasks[-1]:
             bar.close()
-        report += [f"## {task.capitalize()}-v0", ""]
+        versions = sorted({env_of(p, task) for p in pols})
+        report += [f"## {task.capitalize()}", ""]
+        envs = ", ".join(f"`{v}`" for v in versions)
+        report += [f"Envs: {envs}; each policy acts in the version it was trained for (same episodes).", ""]
         for sweep, rows in results.items():
             report += [f"### {sweep}", ""]
             by_label: dict[str, list[tuple[str, dict[str, float]]]] = {}
@@ -346,7 +361,7 @@ def main(argv: list[str] | None = None) -> str:
                 t = table(task, lrows)
                 report += [t, ""]
                 if sweep == "nominal":
-                    printed.append(f"{task.capitalize()}-v0 (nominal)\n{t}")
+                    printed.append(f"{task.capitalize()} (nominal)\n{t}")
             if sweep != "nominal":
                 fig, ax = plt.subplots(figsize=(6, 3.2))
                 labels = list(by_label)
@@ -355,7 +370,7 @@ def main(argv: list[str] | None = None) -> str:
                     ax.plot(labels, ys, "o-", label=name)
                 ax.set_ylim(-0.05, 1.05)
                 ax.set_ylabel("success rate")
-                ax.set_title(f"{task.capitalize()}-v0: {sweep}")
+                ax.set_title(f"{task.capitalize()}: {sweep}")
                 ax.grid(alpha=0.3)
                 ax.legend(fontsize=7)
                 fig.tight_layout()
@@ -363,7 +378,7 @@ def main(argv: list[str] | None = None) -> str:
                 fig.savefig(args.out / png, dpi=100)
                 plt.close(fig)
                 report += [f"![{task} {sweep}]({png})", ""]
-    if not args.no_gif:
+    if not args.no_gif and "hop" in args.tasks:
         report += ["## One hop of each policy (0.5 m)", ""]
         for p in policies:
             if p.task in (None, "hop"):

@@ -224,15 +224,19 @@ def main(argv: list[str] | None = None) -> Path:
     run.mkdir(parents=True, exist_ok=True)
     (run / "config.yaml").write_text(yaml.safe_dump({"args": asdict(args), "hyperparams": cfg}))
 
-    def make_env(n: int, seed: int):
-        venv = HopperVecEnv(args.env, n, **cfg.get("env_kwargs", {}))
+    def make_env(n: int, seed: int, kwargs: dict[str, Any]):
+        venv = HopperVecEnv(args.env, n, **kwargs)
         venv.seed(seed)
         if args.residual > 0:
             venv = ResidualVecEnv(venv, scale=args.residual)
         return VecMonitor(venv)
 
-    venv = make_env(int(cfg["n_envs"]), args.seed)
-    eval_env = make_env(min(args.eval_episodes, 64), args.seed + 10_000)
+    train_kwargs = cfg.get("env_kwargs", {})
+    # Validation (which checkpoint is kept) runs the task as evaluated: `eval_env_kwargs`
+    # when a run trains under other options (Balance-v1 trains at 100 Hz, is evaluated at 250 Hz).
+    eval_kwargs = cfg.get("eval_env_kwargs", train_kwargs)
+    venv = make_env(int(cfg["n_envs"]), args.seed, train_kwargs)
+    eval_env = make_env(min(args.eval_episodes, 64), args.seed + 10_000, eval_kwargs)
     if cfg.get("normalize"):
         if args.resume:
             venv = VecNormalize.load(str(Path(args.resume) / "vecnormalize.pkl"), venv)
@@ -246,7 +250,8 @@ def main(argv: list[str] | None = None) -> Path:
     algo_kwargs = {
         k: v
         for k, v in cfg.items()
-        if k not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs", "dagger")
+        if k
+        not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs", "eval_env_kwargs", "dagger")
     }
     if isinstance(algo_kwargs.get("policy_kwargs"), str):
         algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict})

@@ -14,12 +14,13 @@ from gymnasium import spaces
 
 from hopper_env._core import STATE_BOUNDS, STATE_NAMES, Params, TaskBatch, balance_gains, balanced_q1
 
-OBS_DIM = TaskBatch.obs_dim
 REWARD_TERMS: list[str] = list(TaskBatch.reward_terms)
 METRICS: list[str] = list(TaskBatch.metric_names)
 BOOL_METRICS = {"recovered", "fell", "diverged", "success"}
 
 # The observation layout and bounds are the core's (`task::observation`), never re-typed.
+# Version 0 of the envs observes the first OBS_DIM components; version 1 all of them.
+OBS_DIM: int = TaskBatch.observation_dim(0)
 OBS_NAMES: list[str] = list(TaskBatch.obs_names)
 OBS_INDEX: dict[str, int] = {name: i for i, name in enumerate(OBS_NAMES)}
 OBS_LOW = np.array(TaskBatch.obs_low, dtype=np.float32)
@@ -51,8 +52,10 @@ def arguments_table() -> str:
     return "\n".join("    " + r for r in rows)
 
 
-def observation_space() -> spaces.Box:
-    return spaces.Box(OBS_LOW, OBS_HIGH, shape=(OBS_DIM,), dtype=np.float32)
+def observation_space(version: int = 0) -> spaces.Box:
+    """The observation space of env version `version`."""
+    d = TaskBatch.observation_dim(version)
+    return spaces.Box(OBS_LOW[:d], OBS_HIGH[:d], shape=(d,), dtype=np.float32)
 
 
 def action_space() -> spaces.Box:
@@ -62,15 +65,15 @@ def action_space() -> spaces.Box:
 class Buffers:
     """Arrays the Rust batch fills in place every step (allocated once)."""
 
-    def __init__(self, n: int) -> None:
-        self.obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+    def __init__(self, n: int, obs_dim: int) -> None:
+        self.obs = np.zeros((n, obs_dim), dtype=np.float32)
         self.reward = np.zeros(n, dtype=np.float64)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.terms = np.zeros((n, len(REWARD_TERMS)), dtype=np.float64)
         self.ended = np.zeros(n, dtype=bool)
         self.metrics = np.zeros((n, len(METRICS)), dtype=np.float64)
-        self.final_obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+        self.final_obs = np.zeros((n, obs_dim), dtype=np.float32)
         self.diverged = np.zeros(n, dtype=bool)
         self.actions = np.zeros(n, dtype=np.float64)
 

@@ -1,4 +1,4 @@
-"""The single environments, `hopper_env/Balance-v0` and `hopper_env/Hop-v0`."""
+"""The single environments, `hopper_env/Balance-v0`, `hopper_env/Balance-v1` and `hopper_env/Hop-v0`."""
 
 from __future__ import annotations
 
@@ -99,6 +99,8 @@ class HopperEnv(Snapshots, gym.Env[np.ndarray, np.ndarray]):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
     task: ClassVar[str] = ""
+    #: The env version (the `-vN` of its id): which observation it has.
+    version: ClassVar[int] = 0
 
     def __init__(
         self, config: Mapping[str, Any] | str | None = None, *, render_mode: str | None = None, **options: Any
@@ -119,11 +121,11 @@ class HopperEnv(Snapshots, gym.Env[np.ndarray, np.ndarray]):
             )
         self._options = dict(options)
         self._init_args = {"render_mode": render_mode, **self._options}
-        self._task = TaskBatch(1, self.task, self._options)
-        self._buf = Buffers(1)
+        self._task = TaskBatch(1, self.task, self._options, version=self.version)
+        self._buf = Buffers(1, self._task.obs_dim)
         self.render_mode = render_mode
         self._renderer: Renderer | None = None
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(self.version)
         self.action_space = action_space()
         self._needs_reset = True
         self._seeded = False
@@ -264,6 +266,37 @@ class BalanceEnv(HopperEnv):
     """
     )
     task = "balance"
+
+
+_V1_ROWS = """    | 12 | q1 − q1d, lower-link angle from the target configuration | −2π | 2π | rad |
+    | 13 | q2 − q2d, knee angle from the target configuration | −2π | 2π | rad |
+    | 14 | q1d, the target configuration's lower-link angle (X = 0, eq 8) | −π | π | rad |
+    | 15 | Ẋ, rate of the CoM offset from the foot (eq 13's feedback term) | −30 | 30 | m/s |
+"""
+
+_V1_HISTORY = """    * v1: the observation gains the goal-relative components 12–15 (q1 − q1d, q2 − q2d,
+      q1d, Ẋ; `Box(16,)`; 0–11 unchanged). With them the balance law of eq (13),
+      τ = −kv Ẋ − kx X + kp L + τd, is a linear function of the observation (a linear
+      least-squares fit of the analytic controller's torques on it: 0.8 N m rms, and
+      97 % of nominal episodes recovered with the fit), where v0 hid Ẋ in a nonlinear
+      function of the joint angles and rates. Rewards, termination and success are v0's.
+"""
+
+
+def _v1_doc(doc: str) -> str:
+    """Balance-v0's docstring turned into v1's: id, observation size and table, history."""
+    last_row = "    | 11 | target:"
+    i = doc.index("\n", doc.index(last_row)) + 1
+    doc = doc[:i] + _V1_ROWS + doc[i:]
+    doc = doc.replace("`hopper_env/Balance-v0`", "`hopper_env/Balance-v1`", 1).replace(
+        "`Box(12,)`", "`Box(16,)`", 1
+    )
+    return doc.rstrip() + "\n" + _V1_HISTORY + "    "
+
+
+class BalanceV1Env(BalanceEnv):
+    __doc__ = _v1_doc(BalanceEnv.__doc__ or "")
+    version = 1
 
 
 class HopEnv(HopperEnv):

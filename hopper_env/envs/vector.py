@@ -32,7 +32,7 @@ from hopper_env.envs.core import (
     reject_masked,
 )
 from hopper_env.envs.render import Renderer
-from hopper_env.envs.single import BalanceEnv, HopEnv
+from hopper_env.envs.single import BalanceEnv, BalanceV1Env, HopEnv
 
 
 class HopperVectorEnv(Snapshots, VectorEnv):
@@ -78,6 +78,8 @@ class HopperVectorEnv(Snapshots, VectorEnv):
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
     task: ClassVar[str] = ""
+    #: The env version (the `-vN` of its id): which observation it has.
+    version: ClassVar[int] = 0
 
     def __init__(
         self,
@@ -103,13 +105,15 @@ class HopperVectorEnv(Snapshots, VectorEnv):
             "num_threads": num_threads,
             **options,
         }
-        self._task = TaskBatch(self.num_envs, self.task, dict(options), num_threads=num_threads)
-        self._buf = Buffers(self.num_envs)
+        self._task = TaskBatch(
+            self.num_envs, self.task, dict(options), num_threads=num_threads, version=self.version
+        )
+        self._buf = Buffers(self.num_envs, self._task.obs_dim)
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         # Gymnasium's own vector envs have the attribute as well as the metadata key.
         self.autoreset_mode = mode
         self.render_mode = render_mode
-        self.single_observation_space = observation_space()
+        self.single_observation_space = observation_space(self.version)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -241,6 +245,11 @@ class HopperVectorEnv(Snapshots, VectorEnv):
 class BalanceVectorEnv(HopperVectorEnv):
     __doc__ = (HopperVectorEnv.__doc__ or "") + "\n    Task: " + (BalanceEnv.__doc__ or "").split("\n")[0]
     task = "balance"
+
+
+class BalanceV1VectorEnv(BalanceVectorEnv):
+    __doc__ = (HopperVectorEnv.__doc__ or "") + "\n    Task: " + (BalanceV1Env.__doc__ or "").split("\n")[0]
+    version = 1
 
 
 class HopVectorEnv(HopperVectorEnv):

@@ -24,3 +24,21 @@ hopper_env/Balance-v0:
 
 hopper_env/Hop-v0:
   total_timesteps: 3000000
+
+# Pure RL on Balance-v1 (no demonstrations, no controller in the loop or the action).
+# Its goal-relative observation makes eq (13)'s law a linear function of the observation
+# (python -m training.probe_balance: a least-squares fit of the analytic controller's
+# torques on it is right to 0.8 N m rms and recovers 97 %), so the actor is linear; the
+# critic keeps its hidden layers. Trained at 100 Hz, evaluated at the task's 250 Hz (a
+# state-feedback law does not depend on the rate): at 250 Hz with gamma 0.998 the same
+# agent stayed at 0-2 % recovered to 7 M steps; at 100 Hz, gamma 0.995 (a 2 s horizon,
+# the recovery's time scale) it reached 89 % by 8 M. README, "Training".
+hopper_env/Balance-v1:
+  total_timesteps: 12000000
+  n_steps: 128
+  batch_size: 2048
+  n_epochs: 5
+  gamma: 0.995
+  policy_kwargs: "dict(net_arch=dict(pi=[], vf=[128, 128]), log_std_init=-1.5)"
+  env_kwargs: {control_rate: 100}
+  eval_env_kwargs: {}  # validation at the task's own 250 Hz

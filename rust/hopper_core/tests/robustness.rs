@@ -4,7 +4,7 @@
 use hopper_core::batch::{try_filled, MAX_THREADS};
 use hopper_core::controller::balance::rest_state;
 use hopper_core::state::{self, State};
-use hopper_core::task::{Autoreset, EnvBatch, StepBuffers, TaskConfig, N_METRICS, N_TERMS, OBS_DIM};
+use hopper_core::task::{Autoreset, EnvBatch, OwnedStepBuffers, TaskConfig};
 use hopper_core::{Batch, Divergence, Error, Model, Params, Real, SimConfig};
 
 /// Dropped from 5 cm with zero torque for 1 s: the final energy and divergence.
@@ -82,37 +82,8 @@ fn unphysical_states_models_and_sizes_are_refused() {
     assert!(EnvBatch::new(1, c, 1).is_err(), "a randomised model that rounds to zero mass");
 }
 
-struct Bufs(Vec<f32>, Vec<f64>, Vec<bool>, Vec<bool>, Vec<f64>, Vec<bool>, Vec<f64>, Vec<f32>, Vec<bool>);
-
-impl Bufs {
-    fn new(n: usize) -> Bufs {
-        Bufs(
-            vec![0.0; n * OBS_DIM],
-            vec![0.0; n],
-            vec![false; n],
-            vec![false; n],
-            vec![0.0; n * N_TERMS],
-            vec![false; n],
-            vec![0.0; n * N_METRICS],
-            vec![0.0; n * OBS_DIM],
-            vec![false; n],
-        )
-    }
-
-    fn step(&mut self, b: &mut EnvBatch, a: &[Real]) {
-        let mut out = StepBuffers {
-            obs: &mut self.0,
-            reward: &mut self.1,
-            terminated: &mut self.2,
-            truncated: &mut self.3,
-            terms: &mut self.4,
-            ended: &mut self.5,
-            metrics: &mut self.6,
-            final_obs: &mut self.7,
-            diverged: &mut self.8,
-        };
-        b.step(a, Autoreset::SameStep, &mut out).unwrap();
-    }
+fn step(b: &mut EnvBatch, out: &mut OwnedStepBuffers, a: &[Real]) {
+    b.step(a, Autoreset::SameStep, &mut out.view()).unwrap();
 }
 
 #[test]
@@ -128,22 +99,23 @@ fn snapshots_continue_bit_identically() {
     };
     let n = 4;
     let mut a = EnvBatch::new(n, cfg, 1).unwrap();
-    let mut ba = Bufs::new(n);
+    let d = cfg.obs_dim();
+    let mut ba = OwnedStepBuffers::new(n, d).unwrap();
     for i in 0..n {
-        a.reset(i, Some(100 + i as u64), None, None, &mut ba.0[i * OBS_DIM..]).unwrap();
+        a.reset(i, Some(100 + i as u64), None, None, &mut ba.obs[i * d..(i + 1) * d]).unwrap();
     }
     let actions: Vec<Real> = (0..n).map(|i| 0.1 * i as Real - 0.15).collect();
     for _ in 0..300 {
-        ba.step(&mut a, &actions);
+        step(&mut a, &mut ba, &actions);
     }
     let snap = a.snapshot().unwrap();
     let mut b = EnvBatch::from_snapshot(&snap, 2).unwrap();
-    let mut bb = Bufs::new(n);
+    let mut bb = OwnedStepBuffers::new(n, d).unwrap();
     for _ in 0..2000 {
-        ba.step(&mut a, &actions);
-        bb.step(&mut b, &actions);
-        assert_eq!(ba.0, bb.0);
-        assert_eq!(ba.1, bb.1);
+        step(&mut a, &mut ba, &actions);
+        step(&mut b, &mut bb, &actions);
+        assert_eq!(ba.obs, bb.obs);
+        assert_eq!(ba.reward, bb.reward);
     }
     // The simulator batch, and refusals.
     let m = Model::default();

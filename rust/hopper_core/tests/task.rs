@@ -8,52 +8,30 @@ use hopper_core::controller::evaluate::RunConfig;
 use hopper_core::controller::planner::{HopPlanner, HopRequest, PlannerConfig};
 use hopper_core::controller::policy::{AnalyticPolicy, PolicyConfig, Task};
 use hopper_core::state::{self, State};
-use hopper_core::task::{
-    metrics, reward, Autoreset, EnvBatch, StepBuffers, TaskConfig, N_METRICS, N_TERMS, OBS_DIM,
-};
+use hopper_core::task::{metrics, reward, Autoreset, EnvBatch, OwnedStepBuffers, TaskConfig, N_TERMS};
 use hopper_core::{Model, Real};
 
-/// Owned step buffers for `n` envs.
-struct Bufs {
-    obs: Vec<f32>,
-    reward: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    terms: Vec<f64>,
-    ended: Vec<bool>,
-    metrics: Vec<f64>,
-    final_obs: Vec<f32>,
-    diverged: Vec<bool>,
+/// Owned step buffers for one env, stepped with next-step autoreset.
+struct Bufs(OwnedStepBuffers);
+
+impl std::ops::Deref for Bufs {
+    type Target = OwnedStepBuffers;
+    fn deref(&self) -> &OwnedStepBuffers {
+        &self.0
+    }
 }
 
 impl Bufs {
-    fn new(n: usize) -> Bufs {
-        Bufs {
-            obs: vec![0.0; n * OBS_DIM],
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            terms: vec![0.0; n * N_TERMS],
-            ended: vec![false; n],
-            metrics: vec![0.0; n * N_METRICS],
-            final_obs: vec![0.0; n * OBS_DIM],
-            diverged: vec![false; n],
-        }
+    fn new(b: &EnvBatch) -> Bufs {
+        Bufs(OwnedStepBuffers::new(1, b.config().obs_dim()).unwrap())
+    }
+
+    fn reset(&mut self, b: &mut EnvBatch, seed: u64, target: Option<Real>, start: Option<&State>) {
+        b.reset(0, Some(seed), target, start, &mut self.0.obs).unwrap();
     }
 
     fn step(&mut self, b: &mut EnvBatch, actions: &[Real]) {
-        let mut out = StepBuffers {
-            obs: &mut self.obs,
-            reward: &mut self.reward,
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
-            terms: &mut self.terms,
-            ended: &mut self.ended,
-            metrics: &mut self.metrics,
-            final_obs: &mut self.final_obs,
-            diverged: &mut self.diverged,
-        };
-        b.step(actions, Autoreset::NextStep, &mut out).unwrap();
+        b.step(actions, Autoreset::NextStep, &mut self.0.view()).unwrap();
     }
 
     fn metric(&self, name: &str) -> f64 {
@@ -72,8 +50,8 @@ fn run(
     start: Option<&State>,
     policy: impl Fn(&State) -> Real,
 ) -> (Bufs, Real, [Real; N_TERMS]) {
-    let mut bufs = Bufs::new(1);
-    b.reset(0, Some(7), None, start, &mut bufs.obs).unwrap();
+    let mut bufs = Bufs::new(b);
+    bufs.reset(b, 7, None, start);
     let (mut ret, mut terms) = (0.0, [0.0; N_TERMS]);
     loop {
         let a = policy(b.state(0));
@@ -101,8 +79,8 @@ fn balance_recovery_pays_the_bonus_once_and_truncates() {
     let mut b = EnvBatch::new(1, cfg, 1).unwrap();
     let m = Model::default();
     // The balance law (eq 13) for the episode's target, read from the observation.
-    let mut bufs = Bufs::new(1);
-    b.reset(0, Some(7), None, None, &mut bufs.obs).unwrap();
+    let mut bufs = Bufs::new(&b);
+    bufs.reset(&mut b, 7, None, None);
     let q2d = b.target(0);
     let gains = BalanceGains::for_knee_angle(&m, q2d).unwrap();
     let limit = cfg.torque_limit;
@@ -204,8 +182,8 @@ fn hop_success_after_a_flight_ends_the_episode_with_the_scaled_bonus() {
     let mut policy = AnalyticPolicy::new(1, planner, pc).unwrap();
     policy.set_task(0, Task::Hop(HopRequest::upright(0.5))).unwrap();
     let mut b = EnvBatch::new(1, cfg, 1).unwrap();
-    let mut bufs = Bufs::new(1);
-    b.reset(0, Some(3), Some(0.5), None, &mut bufs.obs).unwrap();
+    let mut bufs = Bufs::new(&b);
+    bufs.reset(&mut b, 3, Some(0.5), None);
     loop {
         let contact = b.contact_force(0).1 > 0.0;
         let a = policy.act_state(0, b.state(0), contact) / cfg.torque_limit;
@@ -224,4 +202,24 @@ fn hop_success_after_a_flight_ends_the_episode_with_the_scaled_bonus() {
     let expected = cfg.success_bonus * (1.0 - (err / 0.1).min(1.0));
     assert!((bufs.term("reward_terminal") - expected).abs() < 1e-9);
     assert_eq!(bufs.term("reward_alive"), 0.0);
+}
+
+#[test]
+fn versions_set_the_observation_size_and_reset_checks_it() {
+    use hopper_core::task::{observation, TaskKind};
+    assert!(TaskConfig::for_version(TaskKind::Hop, 1).is_err());
+    let cfg = TaskConfig::for_version(TaskKind::Balance, 1).unwrap();
+    assert_eq!(cfg.obs_dim(), observation::DIM);
+    let mut b = EnvBatch::new(1, cfg, 1).unwrap();
+    let mut short = vec![0.0f32; observation::DIM_V0];
+    assert!(b.reset(0, Some(1), None, None, &mut short).is_err(), "a v0-sized row for a v1 batch");
+    let mut bufs = Bufs::new(&b);
+    bufs.reset(&mut b, 1, None, None);
+    // The goal-relative components of the start state: q1 − q1d, q2 − q2d, q1d.
+    let s = *b.state(0);
+    let q2d = b.target(0);
+    let q1d = balanced_q1(&Model::default(), q2d);
+    assert_eq!(bufs.obs[observation::Q1_TARGET], q1d as f32);
+    assert_eq!(bufs.obs[observation::Q1_ERROR], (s[state::Q1] - q1d) as f32);
+    assert_eq!(bufs.obs[observation::Q2_ERROR], (s[state::Q2] - q2d) as f32);
 }

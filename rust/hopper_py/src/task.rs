@@ -2,8 +2,8 @@
 //! buffers (allocated once); each call fills them in place with the GIL released.
 
 use hopper_core::task::{
-    metrics, observation, option, reward, Autoreset, EnvBatch, OptionKind, OptionValue, StepBuffers,
-    TaskConfig, TaskKind, N_METRICS, N_TERMS, OBS_DIM, OPTIONS,
+    metrics, observation, option, reward, Autoreset, EnvBatch, OptionKind, OptionValue, OwnedStepBuffers,
+    TaskConfig, TaskKind, N_METRICS, N_TERMS, OPTIONS,
 };
 use hopper_core::Real;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -30,8 +30,8 @@ fn range_of(v: &Bound<'_, PyAny>, name: &str) -> PyResult<(Real, Real)> {
 
 /// Builds a task configuration from keyword options, by the core's option table;
 /// unknown keys are an error.
-fn config_from(kind: TaskKind, options: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
-    let mut c = TaskConfig::defaults(kind);
+fn config_from(kind: TaskKind, version: u32, options: Option<&Bound<'_, PyDict>>) -> PyResult<TaskConfig> {
+    let mut c = TaskConfig::for_version(kind, version).map_err(to_py_err)?;
     let Some(opts) = options else { return Ok(c) };
     for (k, v) in opts.iter() {
         let key: String = k.extract()?;
@@ -74,33 +74,15 @@ fn check<'py, T: numpy::Element>(
 /// other thread can resize, free or alias those arrays while Rust writes.
 struct Scratch {
     actions: Vec<Real>,
-    obs: Vec<f32>,
-    reward: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    terms: Vec<f64>,
-    ended: Vec<bool>,
-    metrics: Vec<f64>,
-    final_obs: Vec<f32>,
-    diverged: Vec<bool>,
+    out: OwnedStepBuffers,
 }
 
 impl Scratch {
-    fn new(n: usize) -> hopper_core::Result<Scratch> {
-        let f = |k: usize| try_filled(n * k, 0.0f64, "the step buffers");
-        let f32s = |k: usize| try_filled(n * k, 0.0f32, "the step buffers");
-        let b = || try_filled(n, false, "the step buffers");
+    fn new(batch: &EnvBatch) -> hopper_core::Result<Scratch> {
+        let n = batch.len();
         Ok(Scratch {
-            actions: f(1)?,
-            obs: f32s(OBS_DIM)?,
-            reward: f(1)?,
-            terminated: b()?,
-            truncated: b()?,
-            terms: f(N_TERMS)?,
-            ended: b()?,
-            metrics: f(N_METRICS)?,
-            final_obs: f32s(OBS_DIM)?,
-            diverged: b()?,
+            actions: try_filled(n, 0.0, "the step buffers")?,
+            out: OwnedStepBuffers::new(n, batch.config().obs_dim())?,
         })
     }
 }
@@ -145,29 +127,44 @@ pub struct PyTaskBatch {
 impl PyTaskBatch {
     #[new]
     #[pyo3(
-        signature = (num_envs, task, options=None, *, num_threads=Int::from(1)),
-        text_signature = "(num_envs, task, options=None, *, num_threads=1)"
+        signature = (num_envs, task, options=None, *, num_threads=Int::from(1), version=Int::from(0)),
+        text_signature = "(num_envs, task, options=None, *, num_threads=1, version=0)"
     )]
     fn new(
         num_envs: Int,
         task: &str,
         options: Option<&Bound<'_, PyDict>>,
         num_threads: Int,
+        version: Int,
     ) -> PyResult<Self> {
         let Some(kind) = TaskKind::from_name(task) else {
             return Err(PyValueError::new_err(format!("task must be 'balance' or 'hop', got {task:?}")));
         };
         let n = num_envs.usize("num_envs", 1, MAX_BATCH)?;
         let num_threads = num_threads.usize("num_threads", 0, MAX_THREADS)?;
-        let cfg = config_from(kind, options)?;
+        let version = version.usize("version", 0, u32::MAX as usize)? as u32;
+        let cfg = config_from(kind, version, options)?;
         let batch = EnvBatch::new(n, cfg, num_threads).map_err(to_py_err)?;
-        let scratch = Scratch::new(n).map_err(to_py_err)?;
+        let scratch = Scratch::new(&batch).map_err(to_py_err)?;
         Ok(PyTaskBatch { batch, scratch })
     }
 
-    #[classattr]
-    fn obs_dim() -> usize {
-        OBS_DIM
+    /// Length of this batch's observations: the first `obs_dim` of `obs_names`.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.batch.config().obs_dim()
+    }
+
+    /// The env version the batch was made for (0 or 1; see the env docstrings).
+    #[getter]
+    fn version(&self) -> u32 {
+        self.batch.config().version
+    }
+
+    /// Observation length of env version `version`.
+    #[staticmethod]
+    fn observation_dim(version: Int) -> PyResult<usize> {
+        Ok(observation::dim(version.usize("version", 0, u32::MAX as usize)? as u32))
     }
 
     #[classattr]
@@ -326,13 +323,12 @@ impl PyTaskBatch {
         let n = self.batch.len();
         let i = index.index(n)?;
         let seed = seed.map(|s| s.seed("seed")).transpose()?;
-        let obs = check::<f32>(obs, "obs", &[n, OBS_DIM])?;
+        let d = self.batch.config().obs_dim();
+        let obs = check::<f32>(obs, "obs", &[n, d])?;
         let mut w = obs.try_readwrite().map_err(|e| PyValueError::new_err(format!("obs: {e}")))?;
         let slice = w.as_slice_mut().map_err(|_| PyValueError::new_err("obs: must be contiguous"))?;
         let start = state.map(|s| hopper_core::State::from_column_slice(&s));
-        self.batch
-            .reset(i, seed, target, start.as_ref(), &mut slice[i * OBS_DIM..(i + 1) * OBS_DIM])
-            .map_err(to_py_err)
+        self.batch.reset(i, seed, target, start.as_ref(), &mut slice[i * d..(i + 1) * d]).map_err(to_py_err)
     }
 
     /// One control period for all envs; every buffer is written in place. Nothing is
@@ -364,15 +360,16 @@ impl PyTaskBatch {
         }
         // Every output must be a writable array of the right type and shape before
         // anything moves; the checks are rust-numpy's, no Python attribute lookups.
+        let d = self.batch.config().obs_dim();
         let outs = (
-            writable_out::<f32>(obs, "obs", &[n, OBS_DIM])?,
+            writable_out::<f32>(obs, "obs", &[n, d])?,
             writable_out::<f64>(reward, "reward", &[n])?,
             writable_out::<bool>(terminated, "terminated", &[n])?,
             writable_out::<bool>(truncated, "truncated", &[n])?,
             writable_out::<f64>(terms, "terms", &[n, N_TERMS])?,
             writable_out::<bool>(ended, "ended", &[n])?,
             writable_out::<f64>(metrics, "metrics", &[n, N_METRICS])?,
-            writable_out::<f32>(final_obs, "final_obs", &[n, OBS_DIM])?,
+            writable_out::<f32>(final_obs, "final_obs", &[n, d])?,
             writable_out::<bool>(diverged, "diverged", &[n])?,
         );
         let sc = &mut self.scratch;
@@ -380,30 +377,17 @@ impl PyTaskBatch {
         drop(a);
         let mode = if same_step { Autoreset::SameStep } else { Autoreset::NextStep };
         let batch = &mut self.batch;
-        py.allow_threads(|| {
-            let mut bufs = StepBuffers {
-                obs: &mut sc.obs,
-                reward: &mut sc.reward,
-                terminated: &mut sc.terminated,
-                truncated: &mut sc.truncated,
-                terms: &mut sc.terms,
-                ended: &mut sc.ended,
-                metrics: &mut sc.metrics,
-                final_obs: &mut sc.final_obs,
-                diverged: &mut sc.diverged,
-            };
-            batch.step(&sc.actions, mode, &mut bufs)
-        })
-        .map_err(to_py_err)?;
-        copy_out(&outs.0, "obs", &sc.obs)?;
-        copy_out(&outs.1, "reward", &sc.reward)?;
-        copy_out(&outs.2, "terminated", &sc.terminated)?;
-        copy_out(&outs.3, "truncated", &sc.truncated)?;
-        copy_out(&outs.4, "terms", &sc.terms)?;
-        copy_out(&outs.5, "ended", &sc.ended)?;
-        copy_out(&outs.6, "metrics", &sc.metrics)?;
-        copy_out(&outs.7, "final_obs", &sc.final_obs)?;
-        copy_out(&outs.8, "diverged", &sc.diverged)?;
+        py.allow_threads(|| batch.step(&sc.actions, mode, &mut sc.out.view())).map_err(to_py_err)?;
+        let o = &sc.out;
+        copy_out(&outs.0, "obs", &o.obs)?;
+        copy_out(&outs.1, "reward", &o.reward)?;
+        copy_out(&outs.2, "terminated", &o.terminated)?;
+        copy_out(&outs.3, "truncated", &o.truncated)?;
+        copy_out(&outs.4, "terms", &o.terms)?;
+        copy_out(&outs.5, "ended", &o.ended)?;
+        copy_out(&outs.6, "metrics", &o.metrics)?;
+        copy_out(&outs.7, "final_obs", &o.final_obs)?;
+        copy_out(&outs.8, "diverged", &o.diverged)?;
         Ok(())
     }
 
@@ -437,7 +421,7 @@ impl PyTaskBatch {
     }
 
     fn __repr__(&self) -> String {
-        format!("TaskBatch(num_envs={})", self.batch.len())
+        format!("TaskBatch(num_envs={}, version={})", self.batch.len(), self.batch.config().version)
     }
 }
 
@@ -446,7 +430,7 @@ impl PyTaskBatch {
 pub fn _task_batch_from_snapshot(snapshot: &[u8], num_threads: Int) -> PyResult<PyTaskBatch> {
     let threads = num_threads.usize("num_threads", 0, MAX_THREADS)?;
     let batch = EnvBatch::from_snapshot(snapshot, threads).map_err(to_py_err)?;
-    let scratch = Scratch::new(batch.len()).map_err(to_py_err)?;
+    let scratch = Scratch::new(&batch).map_err(to_py_err)?;
     Ok(PyTaskBatch { batch, scratch })
 }
 

@@ -45,6 +45,9 @@ impl TaskKind {
 pub struct TaskConfig {
     /// Which task.
     pub kind: TaskKind,
+    /// The env version (`-v0`, `-v1`): what the observation contains
+    /// ([`observation::dim`](super::observation::dim)). Set from the env id, not an option.
+    pub version: u32,
     /// Nominal model parameters (what observations and controllers use).
     pub params: Params,
     /// Physics step \[s\].
@@ -108,6 +111,7 @@ impl TaskConfig {
     pub fn balance() -> TaskConfig {
         TaskConfig {
             kind: TaskKind::Balance,
+            version: 0,
             params: Params::default(),
             dt: SimConfig::DEFAULT_DT,
             control_period: 4e-3,
@@ -153,6 +157,26 @@ impl TaskConfig {
             TaskKind::Balance => TaskConfig::balance(),
             TaskKind::Hop => TaskConfig::hop(),
         }
+    }
+
+    /// The defaults of `kind` at env version `version` (Balance: 0 or 1; Hop: 0).
+    pub fn for_version(kind: TaskKind, version: u32) -> Result<TaskConfig> {
+        let latest = match kind {
+            TaskKind::Balance => 1,
+            TaskKind::Hop => 0,
+        };
+        if version > latest {
+            return Err(Error::InvalidConfig {
+                name: "version",
+                reason: format!("{} has versions 0 to {latest}, got {version}", kind.name()),
+            });
+        }
+        Ok(TaskConfig { version, ..TaskConfig::defaults(kind) })
+    }
+
+    /// Length of this task's observation vector.
+    pub fn obs_dim(&self) -> usize {
+        super::observation::dim(self.version)
     }
 
     /// Physics steps per control period.

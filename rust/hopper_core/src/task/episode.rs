@@ -176,18 +176,15 @@ impl Env {
         Ok(())
     }
 
-    /// Writes the observation of the current state into `obs`.
+    /// Writes the observation of the current state into `obs` (its first `cfg.obs_dim()` components).
     pub fn observe(&mut self, cfg: &TaskConfig, obs: &mut [f32]) {
         let noise = SensorNoise { pos: cfg.noise_pos, vel: cfg.noise_vel };
-        observation::encode(
-            &self.nominal,
-            &self.sys,
-            self.ep.x_start,
-            self.ep.target,
-            noise,
-            &mut self.rng,
-            obs,
-        );
+        let goal = observation::Goal {
+            x_start: self.ep.x_start,
+            target: self.ep.target,
+            q_target: self.ep.q_target,
+        };
+        observation::encode(&self.nominal, &self.sys, goal, noise, &mut self.rng, &mut obs[..cfg.obs_dim()]);
     }
 
     /// One control period with action `action` (clipped to [−1, 1], scaled to the

@@ -18,10 +18,9 @@ pub mod termination;
 
 pub use config::{option, OptionKind, OptionValue, TaskConfig, TaskKind, TaskOption, OPTIONS};
 pub use metrics::N_METRICS;
-pub use observation::DIM as OBS_DIM;
 pub use reward::N_TERMS;
 
-use crate::batch::{for_each_job, thread_pool};
+use crate::batch::{for_each_job, thread_pool, try_filled};
 
 use crate::error::{Error, Result};
 use crate::math::Real;
@@ -42,7 +41,7 @@ pub enum Autoreset {
 
 /// Buffers a step writes, all of length N (times the row width).
 pub struct StepBuffers<'a> {
-    /// Observations, N × [`OBS_DIM`].
+    /// Observations, N × the task's [`obs_dim`](TaskConfig::obs_dim).
     pub obs: &'a mut [f32],
     /// Rewards.
     pub reward: &'a mut [f64],
@@ -62,6 +61,67 @@ pub struct StepBuffers<'a> {
     pub diverged: &'a mut [bool],
 }
 
+/// Step buffers that own their memory, sized for `n` environments of a task whose
+/// observation has `obs_dim` components; [`OwnedStepBuffers::view`] lends them to
+/// [`EnvBatch::step`].
+#[derive(Debug, Clone)]
+pub struct OwnedStepBuffers {
+    /// See [`StepBuffers::obs`].
+    pub obs: Vec<f32>,
+    /// See [`StepBuffers::reward`].
+    pub reward: Vec<f64>,
+    /// See [`StepBuffers::terminated`].
+    pub terminated: Vec<bool>,
+    /// See [`StepBuffers::truncated`].
+    pub truncated: Vec<bool>,
+    /// See [`StepBuffers::terms`].
+    pub terms: Vec<f64>,
+    /// See [`StepBuffers::ended`].
+    pub ended: Vec<bool>,
+    /// See [`StepBuffers::metrics`].
+    pub metrics: Vec<f64>,
+    /// See [`StepBuffers::final_obs`].
+    pub final_obs: Vec<f32>,
+    /// See [`StepBuffers::diverged`].
+    pub diverged: Vec<bool>,
+}
+
+impl OwnedStepBuffers {
+    /// Zeroed buffers; an allocation failure is an error, not an abort.
+    pub fn new(n: usize, obs_dim: usize) -> Result<OwnedStepBuffers> {
+        let what = "the step buffers";
+        let f32s = |k: usize| try_filled(n * k, 0.0f32, what);
+        let f64s = |k: usize| try_filled(n * k, 0.0f64, what);
+        let flags = || try_filled(n, false, what);
+        Ok(OwnedStepBuffers {
+            obs: f32s(obs_dim)?,
+            reward: f64s(1)?,
+            terminated: flags()?,
+            truncated: flags()?,
+            terms: f64s(N_TERMS)?,
+            ended: flags()?,
+            metrics: f64s(N_METRICS)?,
+            final_obs: f32s(obs_dim)?,
+            diverged: flags()?,
+        })
+    }
+
+    /// The buffers as [`StepBuffers`].
+    pub fn view(&mut self) -> StepBuffers<'_> {
+        StepBuffers {
+            obs: &mut self.obs,
+            reward: &mut self.reward,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            terms: &mut self.terms,
+            ended: &mut self.ended,
+            metrics: &mut self.metrics,
+            final_obs: &mut self.final_obs,
+            diverged: &mut self.diverged,
+        }
+    }
+}
+
 /// One environment's rows of the [`StepBuffers`].
 struct Rows<'a> {
     obs: &'a mut [f32],
@@ -76,16 +136,16 @@ struct Rows<'a> {
 }
 
 impl StepBuffers<'_> {
-    fn check(&self, n: usize) -> Result<()> {
+    fn check(&self, n: usize, obs_dim: usize) -> Result<()> {
         let sizes = [
-            ("obs", self.obs.len(), n * OBS_DIM),
+            ("obs", self.obs.len(), n * obs_dim),
             ("reward", self.reward.len(), n),
             ("terminated", self.terminated.len(), n),
             ("truncated", self.truncated.len(), n),
             ("terms", self.terms.len(), n * N_TERMS),
             ("ended", self.ended.len(), n),
             ("metrics", self.metrics.len(), n * N_METRICS),
-            ("final_obs", self.final_obs.len(), n * OBS_DIM),
+            ("final_obs", self.final_obs.len(), n * obs_dim),
             ("diverged", self.diverged.len(), n),
         ];
         for (what, got, expected) in sizes {
@@ -96,16 +156,16 @@ impl StepBuffers<'_> {
         Ok(())
     }
 
-    fn rows(&mut self) -> impl Iterator<Item = Rows<'_>> {
+    fn rows(&mut self, obs_dim: usize) -> impl Iterator<Item = Rows<'_>> {
         self.obs
-            .chunks_mut(OBS_DIM)
+            .chunks_mut(obs_dim)
             .zip(self.reward.iter_mut())
             .zip(self.terminated.iter_mut())
             .zip(self.truncated.iter_mut())
             .zip(self.terms.chunks_mut(N_TERMS))
             .zip(self.ended.iter_mut())
             .zip(self.metrics.chunks_mut(N_METRICS))
-            .zip(self.final_obs.chunks_mut(OBS_DIM))
+            .zip(self.final_obs.chunks_mut(obs_dim))
             .zip(self.diverged.iter_mut())
             .map(
                 |(
@@ -287,6 +347,9 @@ impl EnvBatch {
         if i >= self.envs.len() {
             return Err(Error::Index { index: i, len: self.envs.len() });
         }
+        if obs.len() != self.cfg.obs_dim() {
+            return Err(Error::Shape { what: "obs", expected: self.cfg.obs_dim(), got: obs.len() });
+        }
         if let Some(t) = target {
             check_target(self.cfg.kind, &self.envs[i].nominal, t)?;
         }
@@ -305,7 +368,7 @@ impl EnvBatch {
         if let Some(s0) = start {
             env.set_start(s0, i)?;
         }
-        env.observe(&cfg, &mut obs[..OBS_DIM]);
+        env.observe(&cfg, obs);
         self.envs[i] = env;
         Ok(())
     }
@@ -320,9 +383,9 @@ impl EnvBatch {
         if let Some(i) = actions.iter().position(|a| !a.is_finite()) {
             return Err(Error::NonFinite { what: "action", index: i, component: None });
         }
-        out.check(n)?;
         let cfg = self.cfg;
-        let jobs: Vec<_> = self.envs.iter_mut().zip(actions.iter()).zip(out.rows()).collect();
+        out.check(n, cfg.obs_dim())?;
+        let jobs: Vec<_> = self.envs.iter_mut().zip(actions.iter()).zip(out.rows(cfg.obs_dim())).collect();
         for_each_job(self.pool.as_ref(), jobs, cfg.substeps(), |((env, &a), rows)| {
             step_env(&cfg, env, a, mode, rows)
         });

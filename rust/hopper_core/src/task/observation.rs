@@ -1,10 +1,13 @@
 //! The observation vector: named indices, names and bounds (exported to Python, so
-//! no layout is typed twice), and its encoding from a state.
+//! no layout is typed twice), and its encoding from a state. Version 0 of the tasks
+//! observes the first [`DIM_V0`] components; version 1 adds the goal-relative ones
+//! (errors from the balanced configuration and Ẋ), with which the balance law of eq
+//! (13) is a linear function of the observation.
 
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::dynamics::{angular_momentum, com_offset};
+use crate::dynamics::{angular_momentum, com_offset, com_offset_rate};
 use crate::math::Real;
 use crate::params::Model;
 use crate::state;
@@ -21,13 +24,35 @@ pub const COM_OFFSET: usize = 9;
 pub const ANGULAR_MOMENTUM: usize = 10;
 /// The episode's target: knee angle q2d \[rad\] (Balance) or hop length LH \[m\] (Hop).
 pub const TARGET: usize = 11;
+/// v1: q1 − q1d, lower-link angle from the balanced configuration to recover (Balance)
+/// or to land in (Hop) \[rad\].
+pub const Q1_ERROR: usize = 12;
+/// v1: q2 − q2d \[rad\].
+pub const Q2_ERROR: usize = 13;
+/// v1: q1d, the balanced configuration's lower-link angle (eq 8 with X = 0) \[rad\].
+pub const Q1_TARGET: usize = 14;
+/// v1: Ẋ, rate of the CoM offset from the foot [m/s] (eq 13's feedback term).
+pub const COM_OFFSET_RATE: usize = 15;
 
-/// Observation size.
-pub const DIM: usize = 12;
+/// Size of the full observation (the latest version's).
+pub const DIM: usize = 16;
+/// Size of version 0's observation: the first components.
+pub const DIM_V0: usize = 12;
+
+/// Observation size of env version `version`.
+pub fn dim(version: u32) -> usize {
+    if version == 0 {
+        DIM_V0
+    } else {
+        DIM
+    }
+}
 
 /// Names of the components, in index order.
-pub const NAMES: [&str; DIM] =
-    ["x", "y", "q1", "q2", "xdot", "ydot", "q1dot", "q2dot", "contact", "X", "L", "target"];
+pub const NAMES: [&str; DIM] = [
+    "x", "y", "q1", "q2", "xdot", "ydot", "q1dot", "q2dot", "contact", "X", "L", "target", "q1_error",
+    "q2_error", "q1d", "Xdot",
+];
 
 /// Upper bounds of the observation space (the lower bounds are their negatives, but 0
 /// for the contact switch).
@@ -44,6 +69,10 @@ pub const HIGH: [f32; DIM] = [
     1.5,
     60.0,
     3.0,
+    2.0 * std::f32::consts::PI,
+    2.0 * std::f32::consts::PI,
+    std::f32::consts::PI,
+    30.0,
 ];
 
 /// Lower bounds of the observation space.
@@ -67,21 +96,32 @@ pub struct SensorNoise {
     pub vel: Real,
 }
 
-/// Writes the observation of `sys` into `obs`: its state relative to the foot start
-/// `x_start`, with noise drawn from `rng`, then X and L computed from the noisy values
-/// with the nominal model, as a controller on the robot would.
+/// What the episode defines that the observation reports.
+#[derive(Debug, Clone, Copy)]
+pub struct Goal {
+    /// Foot x at the start: the origin of the observed x \[m\].
+    pub x_start: Real,
+    /// The target (index [`TARGET`]).
+    pub target: Real,
+    /// The balanced configuration `(q1d, q2d)` the errors are taken from.
+    pub q_target: (Real, Real),
+}
+
+/// Writes the observation of `sys` into `obs` (the first `obs.len()` components of
+/// [`NAMES`]): its state relative to the foot start, with noise drawn from `rng`, then
+/// X, L and Ẋ computed from the noisy values with the nominal model, as a controller on
+/// the robot would. The noise draws do not depend on the version.
 pub fn encode(
     nominal: &Model,
     sys: &System,
-    x_start: Real,
-    target: Real,
+    goal: Goal,
     noise: SensorNoise,
     rng: &mut ChaCha8Rng,
     obs: &mut [f32],
 ) {
     let in_contact = sys.contact().in_contact;
     let mut o = *sys.state();
-    o[state::X] -= x_start;
+    o[state::X] -= goal.x_start;
     if noise.pos > 0.0 || noise.vel > 0.0 {
         // `0 + std z`, exactly what `Normal::new(0, std).sample` computes, without its
         // fallible constructor; a zero std draws nothing, so the stream is unchanged.
@@ -96,20 +136,26 @@ pub fn encode(
             }
         }
     }
-    let x = com_offset(nominal, &o)[0];
-    let l = angular_momentum(nominal, &o);
+    let mut full = [0.0f32; DIM];
     for k in 0..8 {
-        obs[k] = o[k] as f32;
+        full[k] = o[k] as f32;
     }
-    obs[CONTACT] = if in_contact { 1.0 } else { 0.0 };
-    obs[COM_OFFSET] = x as f32;
-    obs[ANGULAR_MOMENTUM] = l as f32;
-    obs[TARGET] = target as f32;
+    full[CONTACT] = if in_contact { 1.0 } else { 0.0 };
+    full[COM_OFFSET] = com_offset(nominal, &o)[0] as f32;
+    full[ANGULAR_MOMENTUM] = angular_momentum(nominal, &o) as f32;
+    full[TARGET] = goal.target as f32;
+    if obs.len() > DIM_V0 {
+        let (q1d, q2d) = goal.q_target;
+        full[Q1_ERROR] = (o[state::Q1] - q1d) as f32;
+        full[Q2_ERROR] = (o[state::Q2] - q2d) as f32;
+        full[Q1_TARGET] = q1d as f32;
+        full[COM_OFFSET_RATE] = com_offset_rate(nominal, &o)[0] as f32;
+    }
     // Inside the declared space always: a hopper that is falling or spinning in
     // flight can exceed the bounds (|L| up to 170 in random play); saturating there
     // keeps the observation a member of the space, and such states end episodes.
-    for (k, v) in obs.iter_mut().enumerate().take(DIM) {
-        *v = v.clamp(LOW[k], HIGH[k]);
+    for (k, v) in obs.iter_mut().enumerate() {
+        *v = full[k].clamp(LOW[k], HIGH[k]);
     }
 }
 
@@ -128,12 +174,23 @@ mod tests {
         sys.set_state(&s, 0).unwrap();
         let mut obs = [0.0f32; DIM];
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        encode(&m, &sys, 0.1, 0.5, SensorNoise { pos: 0.0, vel: 0.0 }, &mut rng, &mut obs);
+        let goal = Goal { x_start: 0.1, target: 0.5, q_target: (1.5, 0.2) };
+        let quiet = SensorNoise { pos: 0.0, vel: 0.0 };
+        encode(&m, &sys, goal, quiet, &mut rng, &mut obs);
         assert!((obs[X] - 0.2).abs() < 1e-7);
         assert_eq!(obs[CONTACT], 1.0);
         assert_eq!(obs[TARGET], 0.5);
         assert_eq!(obs[COM_OFFSET], com_offset(&m, &s)[0] as f32);
+        assert_eq!(obs[Q1_ERROR], (1.6 - 1.5) as f32);
+        assert_eq!(obs[Q2_ERROR], (0.1 - 0.2) as f32);
+        assert_eq!(obs[Q1_TARGET], 1.5);
+        assert_eq!(obs[COM_OFFSET_RATE], com_offset_rate(&m, &s)[0] as f32);
         assert_eq!(LOW[CONTACT], 0.0);
         assert_eq!(LOW[X], -HIGH[X]);
+        // Version 0 is the first DIM_V0 components of the same observation.
+        let mut v0 = [0.0f32; DIM_V0];
+        encode(&m, &sys, goal, quiet, &mut ChaCha8Rng::seed_from_u64(0), &mut v0);
+        assert_eq!(v0[..], obs[..DIM_V0]);
+        assert_eq!((dim(0), dim(1)), (DIM_V0, DIM));
     }
 }
