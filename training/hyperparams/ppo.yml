@@ -31,8 +31,9 @@ hopper_env/Hop-v0:
 # torques on it is right to 0.8 N m rms and recovers 97 %), so the actor is linear; the
 # critic keeps its hidden layers. Trained at 100 Hz, evaluated at the task's 250 Hz (a
 # state-feedback law does not depend on the rate): at 250 Hz with gamma 0.998 the same
-# agent stayed at 0-2 % recovered to 7 M steps; at 100 Hz, gamma 0.995 (a 2 s horizon,
-# the recovery's time scale) it reached 89 % by 8 M. README, "Training".
+# agent stayed at 0-2 % recovered to 6 M steps; at 100 Hz, gamma 0.995 (the same 2 s
+# horizon, the recovery's time scale, in fewer decisions) it reached 89 % by 8 M.
+# README, "Training".
 hopper_env/Balance-v1:
   total_timesteps: 12000000
   n_steps: 128
