@@ -30,7 +30,7 @@ from hopper_env.sb3 import HopperVecEnv
 _ERR = [OBS_INDEX[k] for k in ("q1_error", "q2_error", "q1dot", "q2dot")]
 
 
-def run(n: int, seed: int, policy: Any = None) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
+def run(n: int, seed: int, policy: Any = None) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]], float]:
     """`n` Balance-v1 episodes from `seed` with `policy(obs) -> actions` (default: the
     analytic controller). Returns the observations (T, n, 16), the analytic controller's
     actions at them (T, n) and each episode's metrics."""
@@ -50,7 +50,8 @@ def run(n: int, seed: int, policy: Any = None) -> tuple[np.ndarray, np.ndarray, 
                 metrics[i] = infos[i]["episode_metrics"]
         if all(m is not None for m in metrics):
             break
-    return np.array(observations), np.array(labels), metrics  # type: ignore[return-value]
+    limit = float(env.config["torque_limit"])
+    return np.array(observations), np.array(labels), metrics, limit  # type: ignore[return-value]
 
 
 def rates(metrics: list[dict[str, Any]]) -> dict[str, float]:
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--out", default=None, help="write the results as JSON here")
     a = ap.parse_args(argv)
 
-    obs, labels, metrics = run(a.episodes, seed=100)
+    obs, labels, metrics, torque_limit = run(a.episodes, seed=100)
     steps = [0, 25, 50, 100, 200, 300, 400, 500, 750]
     err = np.linalg.norm(obs[:, :, _ERR], axis=2)
     excursion = {
@@ -79,12 +80,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     y = labels.reshape(-1)
     design = np.c_[x, np.ones(len(x))]
     w, *_ = np.linalg.lstsq(design, y, rcond=None)
-    rms = float(200.0 * np.sqrt(np.mean((design @ w - y) ** 2)))  # torque_limit 200 N m
+    rms = float(torque_limit * np.sqrt(np.mean((design @ w - y) ** 2)))
 
     def linear(o: np.ndarray) -> np.ndarray:
         return np.c_[o, np.ones(len(o))] @ w
 
-    _, _, fit_metrics = run(a.episodes, seed=5000, policy=lambda o: linear(o)[:, None])
+    _, _, fit_metrics, _ = run(a.episodes, seed=5000, policy=lambda o: linear(o)[:, None])
     result = {
         "analytic": {"episodes": rates(metrics), "median_over_time": excursion},
         "linear_fit": {"rms_torque_error_Nm": rms, "episodes": rates(fit_metrics)},

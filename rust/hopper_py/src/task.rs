@@ -54,6 +54,11 @@ fn config_from(kind: TaskKind, version: u32, options: Option<&Bound<'_, PyDict>>
     Ok(c)
 }
 
+/// An env version from Python: a non-negative int that fits `u32`.
+fn version_arg(version: Int) -> PyResult<u32> {
+    Ok(version.usize("version", 0, u32::MAX as usize)? as u32)
+}
+
 fn check<'py, T: numpy::Element>(
     a: &Bound<'py, PyAny>,
     name: &str,
@@ -142,8 +147,7 @@ impl PyTaskBatch {
         };
         let n = num_envs.usize("num_envs", 1, MAX_BATCH)?;
         let num_threads = num_threads.usize("num_threads", 0, MAX_THREADS)?;
-        let version = version.usize("version", 0, u32::MAX as usize)? as u32;
-        let cfg = config_from(kind, version, options)?;
+        let cfg = config_from(kind, version_arg(version)?, options)?;
         let batch = EnvBatch::new(n, cfg, num_threads).map_err(to_py_err)?;
         let scratch = Scratch::new(&batch).map_err(to_py_err)?;
         Ok(PyTaskBatch { batch, scratch })
@@ -164,7 +168,7 @@ impl PyTaskBatch {
     /// Observation length of env version `version`.
     #[staticmethod]
     fn observation_dim(version: Int) -> PyResult<usize> {
-        Ok(observation::dim(version.usize("version", 0, u32::MAX as usize)? as u32))
+        Ok(observation::dim(version_arg(version)?))
     }
 
     #[classattr]
