@@ -293,9 +293,14 @@ class AnalyticController:
         *,
         control_period: float = 1e-3,
         torque_limit: float = 400.0,
+        robust: bool = False,
     ) -> Self:
         """`num_systems` controllers for the model `params` (None: the paper's values), run at
         `control_period` [s] (zero-order hold) with torques clamped to ±`torque_limit` [N m].
+
+        `robust=True`: hops are planned to land also at friction µ 0.2 and 0.8, and each hop
+        first identifies the robot's mass factor (0.3 s of torque dither, 1 s of balancing)
+        and scales its torques by it (docs/robust_hop.md). False: the paper's controller.
 
         Raises ValueError for num_systems < 1, a non-positive or non-finite period or limit, or a
         period that is not a multiple of the physics step `DEFAULT_DT`.
@@ -319,6 +324,9 @@ class AnalyticController:
     @property
     def torque_limit(self) -> float:
         """Actuator torque limit [N m]."""
+    @property
+    def robust(self) -> bool:
+        """Whether hops are the robust variant (see the constructor) or the paper's."""
     def set_balance(self, q2: float = 0.0, indices: Sequence[int] | None = None) -> None:
         """Balance in the balanced configuration with knee angle `q2` [rad] (eq 13), for the systems
         in `indices` (all when None); resets their phase.

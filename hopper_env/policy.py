@@ -78,10 +78,13 @@ class AnalyticPolicy:
 
     Built from the environment it will act in (its task, control rate, torque limit
     and nominal parameters): ``AnalyticPolicy(env)``. Hop lengths are planned once per
-    centimetre (about 2 s each, cached for the process).
+    centimetre (about 4 s each, cached for the process). ``robust=True`` hops with the
+    robust variant (``AnalyticController(robust=True)``: planned to land over friction
+    µ 0.2–0.8, the mass factor identified before each launch; about 6 s per plan);
+    balancing is the same in both.
     """
 
-    def __init__(self, env: Any, *, landing_q2: float = 0.0) -> None:
+    def __init__(self, env: Any, *, landing_q2: float = 0.0, robust: bool = False) -> None:
         self.task, version, cfg, self.params = _task_config(env)
         self.obs_dim = TaskBatch.observation_dim(version)
         if self.task not in ("balance", "hop"):
@@ -89,6 +92,7 @@ class AnalyticPolicy:
         self.control_period = 1.0 / float(cfg["control_rate"])
         self.torque_limit = float(cfg["torque_limit"])
         self.landing_q2 = landing_q2
+        self.robust = robust
         self._ctrl: AnalyticController | None = None
         self._targets = np.zeros(0)
         self.unplannable: set[float] = set()
@@ -130,7 +134,11 @@ class AnalyticPolicy:
         targets = obs2[:, _TARGET]
         if self._ctrl is None or len(self._ctrl) != n:
             self._ctrl = AnalyticController(
-                n, self.params, control_period=self.control_period, torque_limit=self.torque_limit
+                n,
+                self.params,
+                control_period=self.control_period,
+                torque_limit=self.torque_limit,
+                robust=self.robust,
             )
             self._targets = np.full(n, np.nan)
             starts = np.ones(n, bool)

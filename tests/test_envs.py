@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import hopper_env
-from hopper_env import AnalyticPolicy
+from hopper_env import AnalyticController, AnalyticPolicy
 from hopper_env.envs import BalanceEnv, HopEnv
 
 IDS = ["hopper_env/Balance-v0", "hopper_env/Balance-v1", "hopper_env/Hop-v0"]
@@ -318,6 +318,30 @@ def test_analytic_policy_recovers_balance_in_95_percent_of_200_episodes() -> Non
             fresh = info["_recovered"] & np.isnan(recovered)
             recovered[fresh] = info["recovered"][fresh]
     assert recovered.mean() >= 0.95, f"recovered {recovered.mean():.1%}"
+
+
+def test_robust_analytic_policy_hops_on_a_heavier_robot() -> None:
+    """Hop-v0 on a robot 20 % heavier than the model: the paper's controller falls, the
+    robust one (mass identified before the launch, friction-robust plan, flight
+    re-planned at lift-off) lands and rebalances within 3 cm. Whole grid:
+    docs/robust_study.txt."""
+
+    def hop(robust: bool) -> dict:
+        env = gym.make("hopper_env/Hop-v0", mass_factor=1.2)
+        pol = AnalyticPolicy(env, robust=robust)
+        obs, _ = env.reset(seed=0, options={"target": 0.5})
+        while True:
+            a, _ = pol.predict(obs)
+            obs, _, te, tr, info = env.step(a)
+            if te or tr:
+                return info
+
+    paper = hop(False)
+    assert paper["fell"] and not paper["success"]
+    robust = hop(True)
+    assert robust["success"] and not robust["fell"]
+    assert abs(robust["hop_error"]) <= 0.03, robust["hop_error"]
+    assert AnalyticController(1, robust=True).robust and not AnalyticController(1).robust
 
 
 def test_analytic_policy_predict_signature() -> None:

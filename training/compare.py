@@ -87,13 +87,18 @@ class Policy:
 
 
 class Analytic(Policy):
-    def __init__(self) -> None:
-        self.name = "analytic"
+    """The paper's controller, or (``robust=True``) its robust hop, which differs from
+    it only in hops (docs/model.md §5.6), so it runs only there."""
+
+    def __init__(self, robust: bool = False) -> None:
+        self.robust = robust
+        self.name = "analytic_robust" if robust else "analytic"
+        self.task = "hop" if robust else None
 
     def bind(self, venv: Any) -> Any:
         from hopper_env import AnalyticPolicy
 
-        self.policy = AnalyticPolicy(venv)
+        self.policy = AnalyticPolicy(venv, robust=self.robust)
         return venv
 
     def act(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
@@ -152,7 +157,7 @@ def env_of(policy: Policy, task: str) -> str:
 
 
 def load_policies(models: list[Path]) -> list[Policy]:
-    return [Analytic()] + [Trained(p) for p in models]
+    return [Analytic(), Analytic(robust=True)] + [Trained(p) for p in models]
 
 
 # --- evaluation ---------------------------------------------------------------------------------

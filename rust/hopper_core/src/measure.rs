@@ -14,6 +14,11 @@ use serde::{Deserialize, Serialize};
 /// in a crouch or at a landing bounce; a hop's flight lasts 0.2–0.4 s.
 pub const MIN_FLIGHT: Real = 0.05;
 
+/// A hop succeeds when it lands, rebalances and settles within this of the requested
+/// length \[m\] (the robust controller's study and planner; the Hop task's success is
+/// landing and rebalancing, its error is reported beside it).
+pub const HOP_TOLERANCE: Real = 0.03;
+
 /// Any point other than the foot is below the ground: the knee or the head.
 pub fn fallen(m: &Model, s: &State) -> bool {
     knee(m, s)[1] < 0.0 || head(m, s)[1] < 0.0

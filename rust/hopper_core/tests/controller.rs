@@ -280,3 +280,53 @@ fn policy_rejects_bad_configuration_and_input() {
     let mut out = [0.0; 2];
     assert!(policy.act(&[0.0; 15], &[true, true], &mut out).is_err());
 }
+
+/// The Hop task's 0.5 m hop on a robot 20 % heavier than the controller's model (µ as
+/// planned): the paper's controller falls, the robust one (friction-robust plan, mass
+/// identified before the launch) lands within 3 cm. Figures for the whole grid:
+/// `examples/robust_study.rs`, docs/robust_study.txt.
+#[test]
+fn robust_hop_lands_on_a_heavier_robot() {
+    use hopper_core::controller::adapt::IdentifyConfig;
+    use hopper_core::measure::HOP_TOLERANCE;
+    let task = hopper_core::task::TaskConfig::hop();
+    let run = RunConfig {
+        control_period: task.control_period,
+        torque_limit: task.torque_limit,
+        balanced_tol: task.balanced_tol,
+        ..RunConfig::default()
+    };
+    let nominal = Model::default();
+    let mut p = hopper_core::Params::default();
+    p.m1 *= 1.2;
+    p.m2 *= 1.2;
+    p.i2 *= 1.2;
+    let truth = Model::new(p).unwrap();
+    let hop = |robust: bool| {
+        let config = if robust {
+            PlannerConfig::robust(run)
+        } else {
+            PlannerConfig { run, ..PlannerConfig::default() }
+        };
+        let identify = robust.then(IdentifyConfig::default);
+        let pc =
+            PolicyConfig { control_period: run.control_period, torque_limit: run.torque_limit, identify };
+        let mut policy = AnalyticPolicy::new(1, HopPlanner::shared(nominal, config), pc).unwrap();
+        policy.set_task(0, Task::Hop(HopRequest::upright(0.5))).unwrap();
+        let give_up = policy.plan(0).unwrap().plan.launch.duration() + 3.3;
+        let landing = StanceState::new(FRAC_PI_2, 0.0, 0.0, 0.0);
+        run_hop_with(
+            &truth,
+            &rest_state(&truth, 0.0),
+            &run,
+            &landing,
+            give_up,
+            &mut PolicyRunner(&mut policy),
+        )
+    };
+    let paper = hop(false);
+    assert!(paper.fell, "the paper's controller was expected to fall here: {paper:?}");
+    let robust = hop(true);
+    assert!(robust.success(), "{robust:?}");
+    assert!((robust.hop_length() - 0.5).abs() <= HOP_TOLERANCE, "hop {}", robust.hop_length());
+}

@@ -178,7 +178,8 @@ fn hop_success_after_a_flight_ends_the_episode_with_the_scaled_bonus() {
     };
     let planner =
         Arc::new(HopPlanner::new(Model::default(), PlannerConfig { run, ..PlannerConfig::default() }));
-    let pc = PolicyConfig { control_period: cfg.control_period, torque_limit: cfg.torque_limit };
+    let pc =
+        PolicyConfig { control_period: cfg.control_period, torque_limit: cfg.torque_limit, identify: None };
     let mut policy = AnalyticPolicy::new(1, planner, pc).unwrap();
     policy.set_task(0, Task::Hop(HopRequest::upright(0.5))).unwrap();
     let mut b = EnvBatch::new(1, cfg, 1).unwrap();

@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use hopper_core::controller::adapt::IdentifyConfig;
 use hopper_core::controller::balance::BalanceGains;
 use hopper_core::controller::evaluate::{HopMetrics, RunConfig};
 use hopper_core::controller::flight::FootPath;
@@ -34,9 +35,10 @@ fn planner_for(
     params: Option<PyParams>,
     control_period: Real,
     torque_limit: Real,
+    robust: bool,
 ) -> PyResult<Arc<HopPlanner>> {
     let model = Model::new(params.map_or_else(Params::default, |p| p.inner)).map_err(to_py_err)?;
-    let cfg = PolicyConfig { control_period, torque_limit };
+    let cfg = PolicyConfig { control_period, torque_limit, identify: None };
     cfg.validate().map_err(to_py_err)?;
     let run = RunConfig { control_period, torque_limit, ..RunConfig::default() };
     let sub = control_period / SimConfig::DEFAULT_DT;
@@ -46,7 +48,9 @@ fn planner_for(
             SimConfig::DEFAULT_DT
         )));
     }
-    Ok(HopPlanner::shared(model, PlannerConfig { run, ..PlannerConfig::default() }))
+    let config =
+        if robust { PlannerConfig::robust(run) } else { PlannerConfig { run, ..PlannerConfig::default() } };
+    Ok(HopPlanner::shared(model, config))
 }
 
 fn metrics_dict<'py>(py: Python<'py>, h: &HopMetrics) -> PyResult<Bound<'py, PyDict>> {
@@ -110,16 +114,18 @@ pub struct PyAnalyticController {
 #[pymethods]
 impl PyAnalyticController {
     #[new]
-    #[pyo3(signature = (num_systems, params=None, *, control_period=1e-3, torque_limit=400.0))]
+    #[pyo3(signature = (num_systems, params=None, *, control_period=1e-3, torque_limit=400.0, robust=false))]
     fn new(
         num_systems: Int,
         params: Option<PyParams>,
         control_period: Real,
         torque_limit: Real,
+        robust: bool,
     ) -> PyResult<Self> {
         let num_systems = num_systems.usize("num_systems", 1, MAX_BATCH)?;
-        let planner = planner_for(params, control_period, torque_limit)?;
-        let cfg = PolicyConfig { control_period, torque_limit };
+        let planner = planner_for(params, control_period, torque_limit, robust)?;
+        let identify = robust.then(IdentifyConfig::default);
+        let cfg = PolicyConfig { control_period, torque_limit, identify };
         let policy = AnalyticPolicy::new(num_systems, planner, cfg).map_err(to_py_err)?;
         Ok(PyAnalyticController { policy })
     }
@@ -168,6 +174,13 @@ impl PyAnalyticController {
     #[getter]
     fn torque_limit(&self) -> Real {
         self.policy.config().torque_limit
+    }
+
+    /// Whether hops are planned to land over the friction range and identify the mass
+    /// factor before the launch (`robust=True`), or are the paper's controller.
+    #[getter]
+    fn robust(&self) -> bool {
+        self.policy.config().identify.is_some()
     }
 
     /// Balance in the balanced configuration with knee angle `q2` (eq 13).
@@ -348,7 +361,7 @@ pub fn plan_hop<'py>(
     if !length.is_finite() {
         return Err(PyValueError::new_err(format!("length must be finite, got {length}")));
     }
-    let planner = planner_for(params, control_period, torque_limit)?;
+    let planner = planner_for(params, control_period, torque_limit, false)?;
     let planned =
         py.allow_threads(|| planner.plan(HopRequest { length, start_q2, landing_q2 })).map_err(to_py_err)?;
     plan_dict(py, &planned)

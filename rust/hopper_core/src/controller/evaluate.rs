@@ -3,6 +3,7 @@
 //! uses this to choose plans; tests and the paper figures use it to report.
 
 use crate::controller::balance::balance_error;
+use crate::controller::flight::Ballistic;
 use crate::controller::hop::{HopPlan, HopState, Phase};
 use crate::controller::stance::StanceState;
 use crate::math::Real;
@@ -227,9 +228,24 @@ impl HopController for PlanRunner<'_> {
 /// Runs `plan` from `start` (at rest, balanced in the plan's start configuration)
 /// with the controller's model `ctrl` on the true model `truth`.
 pub fn run_hop(ctrl: &Model, truth: &Model, plan: &HopPlan, start: &State, cfg: &RunConfig) -> HopMetrics {
+    run_hop_liftoff(ctrl, truth, plan, start, cfg).0
+}
+
+/// [`run_hop`], and the lift-off the controller measured (its CoM x relative to the
+/// hop's start), if the hopper lifted off.
+pub fn run_hop_liftoff(
+    ctrl: &Model,
+    truth: &Model,
+    plan: &HopPlan,
+    start: &State,
+    cfg: &RunConfig,
+) -> (HopMetrics, Option<Ballistic>) {
     let mut runner = PlanRunner::new(ctrl, plan, cfg);
     let landing = StanceState::new(plan.landing.q1d, plan.landing.q2d, 0.0, 0.0);
-    run_hop_with(truth, start, cfg, &landing, plan.launch.duration() + 2.0, &mut runner)
+    let h = run_hop_with(truth, start, cfg, &landing, plan.launch.duration() + 2.0, &mut runner);
+    let liftoff =
+        runner.state.ballistic.map(|b| Ballistic { com: (b.com.0 - runner.state.x_start, b.com.1), ..b });
+    (h, liftoff)
 }
 
 /// Runs any [`HopController`] through a hop on the true model and measures it.

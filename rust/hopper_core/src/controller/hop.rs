@@ -11,6 +11,7 @@ use crate::controller::flight::{flight_torque, Ballistic, FootPath};
 use crate::controller::stance::{self, stance_part};
 use crate::controller::tracking::{tracking_torque, Reference};
 use crate::math::Real;
+use crate::measure::HOP_TOLERANCE;
 use crate::params::Model;
 use crate::state::{self, State};
 
@@ -30,6 +31,10 @@ pub struct HopPlan {
     pub flight_duration: Real,
     /// Balanced configuration to rebalance to after landing.
     pub landing: BalanceGains,
+    /// The planned flight's lift-off, CoM x relative to the hop's start: with it the
+    /// foot path is re-planned from the measured lift-off ([`HopPlan::foot_path`]);
+    /// `None`: the paper's fixed path.
+    pub liftoff: Option<Ballistic>,
 }
 
 impl HopPlan {
@@ -43,7 +48,35 @@ impl HopPlan {
             path_length: 0.5,
             flight_duration: 0.28,
             landing: start,
+            liftoff: None,
         }
+    }
+
+    /// The foot path of eq (20) for a hop that started at `x_start` and lifted off as
+    /// `measured`. With a planned lift-off ([`HopPlan::liftoff`]) the path is re-planned
+    /// so that the foot lands where the plan put it relative to the CoM, when the CoM
+    /// is as high as the plan's touchdown: a launch that went faster, slower or higher
+    /// than planned (another friction, another mass) still lands in the posture the
+    /// landing was planned for, as far as that moves the foot by at most
+    /// [`HOP_TOLERANCE`]. Without a planned lift-off, or before lift-off, the planned path.
+    pub fn foot_path(&self, x_start: Real, measured: Option<&Ballistic>) -> FootPath {
+        let planned = FootPath { x_start, length: self.path_length, duration: self.flight_duration };
+        let (Some(r), Some(b)) = (&self.liftoff, measured) else {
+            return planned;
+        };
+        let th = self.flight_duration;
+        let y_td = r.com_y(th);
+        let x_td = r.com_x(th).0 - self.path_length;
+        // The later root of y(t) = y_td on the measured parabola.
+        let disc = b.com_vel.1 * b.com_vel.1 - 2.0 * b.g * (y_td - b.com.1);
+        let t = (b.com_vel.1 + disc.max(0.0).sqrt()) / b.g;
+        if !(disc >= 0.0 && t > 0.5 * th && t < 2.0 * th) {
+            return planned;
+        }
+        // Moving the foot further than the hop tolerance from the planned path would
+        // fail the hop's length anyway: past that, land off the planned posture instead.
+        let shift = (b.com_x(t).0 - x_td - x_start - self.path_length).clamp(-HOP_TOLERANCE, HOP_TOLERANCE);
+        FootPath { x_start, length: self.path_length + shift, duration: t }
     }
 }
 
@@ -133,8 +166,6 @@ impl HopState {
     }
 
     fn flight(&mut self, m: &Model, plan: &HopPlan, obs: &State, contact: bool, period: Real) -> Real {
-        let path =
-            FootPath { x_start: self.x_start, length: plan.path_length, duration: plan.flight_duration };
         match (contact, self.ballistic) {
             // Touchdown: rebalance (paper §III-E).
             (true, Some(_)) => {
@@ -151,11 +182,13 @@ impl HopState {
                     -aff.f0[1] / aff.f1[1]
                 } else {
                     let b = Ballistic::at_liftoff(m, obs);
+                    let path = plan.foot_path(self.x_start, None);
                     flight_torque(m, &plan.flight_gains, obs, &path, &b, 0.0)
                 }
             }
             (false, _) => {
                 let b = *self.ballistic.get_or_insert_with(|| Ballistic::at_liftoff(m, obs));
+                let path = plan.foot_path(self.x_start, Some(&b));
                 let tau = flight_torque(m, &plan.flight_gains, obs, &path, &b, self.t);
                 self.t += period;
                 tau

@@ -2,6 +2,7 @@
 //! launch by time reversal (§III-B), flight foot placement (eqs 19–20), landing and
 //! rebalancing, plus a hop planner and a batched policy wrapper.
 
+pub mod adapt;
 pub mod balance;
 pub mod evaluate;
 pub mod flight;

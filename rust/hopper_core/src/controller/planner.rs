@@ -22,7 +22,7 @@ use std::sync::{Arc, Mutex};
 use rayon::prelude::*;
 
 use crate::controller::balance::{rest_state, BalanceGains};
-use crate::controller::evaluate::{run_hop, run_launch, HopMetrics, RunConfig};
+use crate::controller::evaluate::{run_hop, run_hop_liftoff, run_launch, HopMetrics, RunConfig};
 use crate::controller::hop::HopPlan;
 use crate::controller::launch::{corrected_reference, launch_reference, LaunchSpec};
 use crate::controller::stance::{self, StanceState};
@@ -30,6 +30,7 @@ use crate::controller::tracking::Reference;
 use crate::dynamics::{com_offset_rate, Trig};
 use crate::error::{Error, Result};
 use crate::math::{Mat2, Real, Vec2};
+use crate::measure::HOP_TOLERANCE;
 use crate::params::Model;
 
 /// Joint rates that give CoM velocity `v` (relative to a still foot) in configuration `(q1, q2)`.
@@ -76,6 +77,15 @@ pub struct PlannerConfig {
     pub refine: usize,
     /// Pole spreads tried, in order, for the backward run of the launch reference.
     pub spreads: [Real; 3],
+    /// Friction coefficients the plan must also land under (the robust planner); empty:
+    /// plan on the nominal model only (the paper's controller). A candidate is scored
+    /// by its worst hop over the nominal model and these.
+    #[serde(default)]
+    pub robust_mu: Vec<Real>,
+    /// Re-plan the flight's foot path from the measured lift-off
+    /// ([`HopPlan::foot_path`]); false: the paper's fixed path.
+    #[serde(default)]
+    pub replan_flight: bool,
 }
 
 impl Default for PlannerConfig {
@@ -88,9 +98,23 @@ impl Default for PlannerConfig {
             grid: 9,
             refine: 24,
             spreads: [2.0, 1.5, 1.0],
+            robust_mu: Vec::new(),
+            replan_flight: false,
         }
     }
 }
+
+impl PlannerConfig {
+    /// The robust planner's settings: plans must also land at the ends of the
+    /// friction range the controller is meant for ([`ROBUST_MU`]).
+    pub fn robust(run: RunConfig) -> PlannerConfig {
+        PlannerConfig { run, robust_mu: ROBUST_MU.to_vec(), replan_flight: true, ..PlannerConfig::default() }
+    }
+}
+
+/// Friction coefficients the robust planner also lands under: the ends of the range
+/// µ ∈ [0.2, 0.8] of the robustness study (`examples/robust_study.rs`).
+pub const ROBUST_MU: [Real; 2] = [0.2, 0.8];
 
 /// A planned hop and what the planner's own simulation of it measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -108,11 +132,29 @@ pub struct PlannedHop {
     pub com_velocity: (Real, Real),
     /// The planner's simulation of the final plan (nominal model).
     pub predicted: HopMetrics,
+    /// Its simulations under the robust friction coefficients
+    /// ([`PlannerConfig::robust_mu`]), in that order (empty if the nominal hop failed).
+    #[serde(default)]
+    pub robust: Vec<HopMetrics>,
 }
 
-/// Score of a simulated hop: below 100 it landed and rebalanced (lower is better).
-fn score(h: &HopMetrics, request: &HopRequest) -> Real {
-    if h.success() {
+impl PlannedHop {
+    /// The search's score: the mean of the nominal and robust hops' scores, so that a
+    /// plan that lands under more of the models is preferred (a failure scores ≥ 100,
+    /// a landing < 100); a plan that fails on the nominal model has no robust hops.
+    fn score(&self) -> Real {
+        let total: Real = self.robust.iter().map(|h| score(h, &self.request, true)).sum::<Real>()
+            + score(&self.predicted, &self.request, false);
+        total / (1 + self.robust.len()) as Real
+    }
+}
+
+/// Score of a simulated hop: below 100 it landed and rebalanced (lower is better);
+/// a robust plan also needs each hop within [`HOP_TOLERANCE`] of the request (the
+/// nominal hop's length is corrected afterwards by the commanded `LH`).
+fn score(h: &HopMetrics, request: &HopRequest, within: bool) -> Real {
+    let err = (h.hop_length() - request.length).abs();
+    if h.success() && (!within || err <= HOP_TOLERANCE) {
         (h.hop_length() - request.length).abs() / 0.03
             + h.slip_landing / 0.03
             + 0.1 * h.rebalance_time.unwrap_or(10.0)
@@ -222,6 +264,7 @@ impl HopPlanner {
             path_length: request.length,
             flight_duration: 0.8 * 2.0 * v[1].max(0.5) / m.params.g,
             landing,
+            liftoff: None,
         };
         let s0 = rest_state(m, request.start_q2);
         let mut h = run_hop(m, m, &plan, &s0, &cfg.run);
@@ -235,6 +278,23 @@ impl HopPlanner {
             }
             h = run_hop(m, m, &plan, &s0, &cfg.run);
         }
+        if cfg.replan_flight && h.success() {
+            // The re-planned path needs the planned lift-off; on the nominal model it
+            // is the path just simulated, up to rounding.
+            plan.liftoff = run_hop_liftoff(m, m, &plan, &s0, &cfg.run).1;
+            h = run_hop(m, m, &plan, &s0, &cfg.run);
+        }
+        let robust = if h.success() {
+            cfg.robust_mu
+                .iter()
+                .map(|&mu| {
+                    let truth = Model::new(crate::params::Params { mu, ..m.params }).ok()?;
+                    Some(run_hop(m, &truth, &plan, &s0, &cfg.run))
+                })
+                .collect::<Option<Vec<_>>>()?
+        } else {
+            Vec::new()
+        };
         Some(PlannedHop {
             request: *request,
             plan,
@@ -242,6 +302,7 @@ impl HopPlanner {
             launch_q: (eta_d[0], eta_d[1]),
             com_velocity: (v[0], v[1]),
             predicted: h,
+            robust,
         })
     }
 
@@ -305,7 +366,7 @@ impl HopPlanner {
         // result does not depend on the thread count.
         let scored: Vec<Option<(Real, PlannedHop)>> = candidates
             .par_iter()
-            .map(|&(q, v)| self.evaluate(&request, q, v, 1).map(|p| (score(&p.predicted, &request), p)))
+            .map(|&(q, v)| self.evaluate(&request, q, v, 1).map(|p| (p.score(), p)))
             .collect();
         let mut best: Option<(Real, PlannedHop)> = None;
         for c in scored.into_iter().flatten() {
@@ -330,10 +391,7 @@ impl HopPlanner {
             let moves = [(step.0, 0.0), (-step.0, 0.0), (0.0, step.1), (0.0, -step.1)];
             let tried: Vec<Option<(Real, PlannedHop)>> = moves
                 .par_iter()
-                .map(|d| {
-                    self.evaluate(&request, q, (v.0 + d.0, v.1 + d.1), 1)
-                        .map(|p| (score(&p.predicted, &request), p))
-                })
+                .map(|d| self.evaluate(&request, q, (v.0 + d.0, v.1 + d.1), 1).map(|p| (p.score(), p)))
                 .collect();
             let mut improved = false;
             for (sc, p) in tried.into_iter().flatten() {
@@ -351,7 +409,7 @@ impl HopPlanner {
         // searched plan if the extra corrections do not help.
         let finished = self
             .evaluate(&request, q, best_plan.com_velocity, 3)
-            .filter(|p| score(&p.predicted, &request) <= best_score)
+            .filter(|p| p.score() <= best_score)
             .unwrap_or(best_plan);
         if !finished.predicted.success() {
             return Err(Error::InvalidConfig {

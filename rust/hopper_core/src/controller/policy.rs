@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
+use crate::controller::adapt::{AdaptiveHop, IdentifyConfig};
 use crate::controller::balance::BalanceGains;
 use crate::controller::hop::{HopState, Phase};
 use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop};
@@ -60,11 +61,14 @@ pub struct PolicyConfig {
     pub control_period: Real,
     /// Actuator torque limit [N m].
     pub torque_limit: Real,
+    /// Hops identify the robot's mass factor before they launch and scale their
+    /// torques by it ([`AdaptiveHop`]); `None`: the paper's controller.
+    pub identify: Option<IdentifyConfig>,
 }
 
 impl Default for PolicyConfig {
     fn default() -> Self {
-        PolicyConfig { control_period: 1e-3, torque_limit: 400.0 }
+        PolicyConfig { control_period: 1e-3, torque_limit: 400.0, identify: None }
     }
 }
 
@@ -90,7 +94,7 @@ impl PolicyConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 enum Mode {
     Balance(BalanceGains),
-    Hop(Arc<PlannedHop>, HopState),
+    Hop(Arc<PlannedHop>, HopState, Option<AdaptiveHop>),
     Sine { gains: BalanceGains, rho: Real, omega: Real, t: Real },
 }
 
@@ -127,7 +131,7 @@ impl AnalyticPolicy {
         }
         let mut p = AnalyticPolicy::new(modes.len().max(1), HopPlanner::shared(model, planner), config)?;
         for (i, m) in modes.iter().enumerate() {
-            if let Mode::Hop(plan, _) = m {
+            if let Mode::Hop(plan, ..) = m {
                 let r = &plan.plan.launch;
                 if r.points.is_empty() || !(r.dt.is_finite() && r.dt > 0.0) {
                     return Err(Error::InvalidConfig {
@@ -192,10 +196,11 @@ impl AnalyticPolicy {
         }
         self.modes[i] = match task {
             Task::Balance { q2 } => Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?),
-            Task::Hop(req) => Mode::Hop(self.plan_near(req)?, HopState::default()),
+            Task::Hop(req) => Mode::Hop(self.plan_near(req)?, HopState::default(), self.adaptive()),
             Task::HopFrom { request, launch_state, correct } => {
                 let eta = crate::controller::stance::StanceState::from(launch_state);
-                Mode::Hop(self.planner.plan_from_launch_state(request, eta, correct)?, HopState::default())
+                let plan = self.planner.plan_from_launch_state(request, eta, correct)?;
+                Mode::Hop(plan, HopState::default(), self.adaptive())
             }
             Task::Sine { q2, rho, omega } => {
                 if !(rho.is_finite() && omega.is_finite() && omega > 0.0) {
@@ -228,10 +233,19 @@ impl AnalyticPolicy {
         Ok(Arc::new(p))
     }
 
+    /// A fresh identification for a new hop, if the policy adapts.
+    fn adaptive(&self) -> Option<AdaptiveHop> {
+        self.config.identify.map(AdaptiveHop::new)
+    }
+
     /// Resets system `i`'s phase, keeping its task.
     pub fn reset(&mut self, i: usize) {
+        let fresh = self.adaptive();
         match &mut self.modes[i] {
-            Mode::Hop(_, hs) => *hs = HopState::default(),
+            Mode::Hop(_, hs, adaptive) => {
+                *hs = HopState::default();
+                *adaptive = fresh;
+            }
             Mode::Sine { t, .. } => *t = 0.0,
             Mode::Balance(_) => {}
         }
@@ -241,14 +255,14 @@ impl AnalyticPolicy {
     pub fn phase(&self, i: usize) -> Phase {
         match &self.modes[i] {
             Mode::Balance(_) | Mode::Sine { .. } => Phase::Balance,
-            Mode::Hop(_, hs) => hs.phase,
+            Mode::Hop(_, hs, _) => hs.phase,
         }
     }
 
     /// The hop plan of system `i`, if its task is a hop.
     pub fn plan(&self, i: usize) -> Option<&Arc<PlannedHop>> {
         match &self.modes[i] {
-            Mode::Hop(p, _) => Some(p),
+            Mode::Hop(p, ..) => Some(p),
             Mode::Balance(_) | Mode::Sine { .. } => None,
         }
     }
@@ -261,7 +275,8 @@ impl AnalyticPolicy {
         let (period, limit) = (self.config.control_period, self.config.torque_limit);
         let tau = match &mut self.modes[i] {
             Mode::Balance(g) => g.torque(m, &s),
-            Mode::Hop(plan, hs) => return hs.act(m, &plan.plan, &s, contact, period, limit),
+            Mode::Hop(plan, hs, None) => return hs.act(m, &plan.plan, &s, contact, period, limit),
+            Mode::Hop(plan, hs, Some(a)) => return a.act(m, &plan.plan, hs, &s, contact, period, limit),
             Mode::Sine { gains, rho, omega, t } => {
                 // Reference at the middle of the hold interval.
                 let r = sine_point(m, gains, *rho, *omega, *t + 0.5 * period);

@@ -1,0 +1,199 @@
+//! Online estimate of how much heavier the robot is than the controller's model.
+//!
+//! Scaling every mass and inertia by `f` (`m1, m2, I2`) scales `M(q)` and `h(q, q̇)` of
+//! eqs (1)–(4) by `f`, and the ground force does no work on the knee coordinate (the
+//! foot point does not move with `q2`). The knee row of the equations of motion is
+//! therefore, on the true robot,
+//!
+//! `τ = f (ṗ2 + w)`, with `p2 = M[3,:] q̇` and `w = ∂V/∂q2 − ∂T/∂q2`
+//!
+//! evaluated on the nominal model. Integrated over a control period of constant torque
+//! this needs no differentiation: `τ Δt = f (Δp2 + w Δt)`. Regressing the measured
+//! `Y = Δp2 + w Δt` on the known `U = τ Δt` (`Y = U / f`) gives `1/f` without the bias
+//! that noise in `Y` would put into the opposite regression. A controller that
+//! multiplies its torques by the estimate behaves on the true robot as it would on
+//! its model, up to the torque limit.
+
+use serde::{Deserialize, Serialize};
+
+use crate::controller::hop::{HopPlan, HopState, Phase};
+use crate::dynamics::Trig;
+use crate::math::Real;
+use crate::params::Model;
+use crate::state::{self, State};
+
+/// Recursive least-squares estimate of the mass factor `f` (true / model).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MassEstimate {
+    /// Prior weight on `f = 1` [(N m s)²]: the estimate moves once the torque impulses
+    /// seen outweigh it.
+    pub prior: Real,
+    /// Estimates are kept inside `[1/limit, limit]`.
+    pub limit: Real,
+    /// `Σ U Y` [(N m s)²].
+    suy: Real,
+    /// `Σ U²` [(N m s)²].
+    suu: Real,
+    /// `(p2, w)` at the previous observation.
+    last: Option<(Real, Real)>,
+}
+
+impl MassEstimate {
+    /// No data yet: the estimate is 1.
+    pub fn new(prior: Real) -> MassEstimate {
+        MassEstimate { prior, limit: 2.0, suy: 0.0, suu: 0.0, last: None }
+    }
+
+    /// The current estimate of `f`.
+    pub fn factor(&self) -> Real {
+        let inv = (self.prior + self.suy) / (self.prior + self.suu);
+        (1.0 / inv).clamp(1.0 / self.limit, self.limit)
+    }
+
+    /// Adds the period that ends at observation `obs`, over which torque `tau` was held
+    /// for `period` seconds (the torque actually applied, after the limit). Call once
+    /// per control period; the first call only records `obs`.
+    pub fn update(&mut self, m: &Model, obs: &State, tau: Real, period: Real) {
+        let now = knee_terms(m, obs);
+        if let Some((p_prev, w_prev)) = self.last {
+            // Trapezoidal rule for ∫ w dt over the period.
+            let y = now.0 - p_prev + 0.5 * (w_prev + now.1) * period;
+            let u = tau * period;
+            if y.is_finite() && u.is_finite() {
+                self.suy += u * y;
+                self.suu += u * u;
+            }
+        }
+        self.last = Some(now);
+    }
+}
+
+/// `(p2, w)` of the knee row on model `m` at the observed state (see the module docs).
+fn knee_terms(m: &Model, s: &State) -> (Real, Real) {
+    let t = Trig::new(s[state::Q1], s[state::Q2]);
+    let (vx, vy, w1, w2) = (s[state::VX], s[state::VY], s[state::W1], s[state::W2]);
+    let p2 = m.c5 * (t.k12 * vy - t.s12 * vx) + (m.c2 + m.c3 * t.k2) * w1 + m.c2 * w2;
+    let w = m.c5 * (w1 + w2) * (vx * t.k12 + vy * t.s12)
+        + m.c3 * t.s2 * w1 * (w1 + w2)
+        + m.c5 * m.params.g * t.k12;
+    (p2, w)
+}
+
+/// How a mass-adaptive hop identifies the mass factor before it launches: a torque
+/// dither on top of the balance law, then balancing with the estimate until the
+/// launch, which starts from rest as the plan assumes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IdentifyConfig {
+    /// Length of the dither \[s\].
+    pub duration: Real,
+    /// Dither amplitude [N m].
+    pub amplitude: Real,
+    /// Dither period \[s\].
+    pub dither_period: Real,
+    /// Balancing after the dither, before the launch \[s\].
+    pub settle: Real,
+    /// [`MassEstimate::prior`] [(N m s)²].
+    pub prior: Real,
+}
+
+impl Default for IdentifyConfig {
+    /// Chosen on `examples/robust_study.rs`: 0.3 s of ±30 N m at 10 Hz identifies
+    /// `f` to about 1 % (the launch then behaves as on the nominal model), and 1 s
+    /// brings the hopper back to rest.
+    fn default() -> Self {
+        IdentifyConfig { duration: 0.3, amplitude: 30.0, dither_period: 0.1, settle: 1.0, prior: 0.01 }
+    }
+}
+
+/// A hop whose torques are scaled by the estimated mass factor, after an
+/// identification dither ([`IdentifyConfig`]). Its phase stays `Balance` until the
+/// launch.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveHop {
+    /// The identification settings.
+    pub config: IdentifyConfig,
+    /// The estimate.
+    pub estimate: MassEstimate,
+    /// Time since the hop was started \[s\].
+    t: Real,
+    /// Torque applied over the last control period [N m].
+    last_tau: Real,
+}
+
+impl AdaptiveHop {
+    /// Nothing identified yet.
+    pub fn new(config: IdentifyConfig) -> AdaptiveHop {
+        AdaptiveHop { config, estimate: MassEstimate::new(config.prior), t: 0.0, last_tau: 0.0 }
+    }
+
+    /// [`HopState::act`] with the torque scaled by the estimate, preceded by the
+    /// identification; the torque is limited to `±limit` (a non-finite one becomes 0).
+    #[allow(clippy::too_many_arguments)]
+    pub fn act(
+        &mut self,
+        m: &Model,
+        plan: &HopPlan,
+        hs: &mut HopState,
+        obs: &State,
+        contact: bool,
+        period: Real,
+        limit: Real,
+    ) -> Real {
+        let c = self.config;
+        let identifying = self.t < c.duration;
+        if identifying {
+            self.estimate.update(m, obs, self.last_tau, period);
+        }
+        let f = self.estimate.factor();
+        let tau = if identifying {
+            // The dither at the middle of the hold interval.
+            let phase = 2.0 * std::f64::consts::PI * (self.t + 0.5 * period) / c.dither_period;
+            f * plan.start.torque(m, obs) + c.amplitude * phase.sin()
+        } else if self.t < c.duration + c.settle {
+            f * plan.start.torque(m, obs)
+        } else {
+            if hs.phase == Phase::Balance {
+                hs.begin(obs);
+            }
+            f * hs.torque(m, plan, obs, contact, period)
+        };
+        self.t += period;
+        let tau = if tau.is_finite() { tau.clamp(-limit, limit) } else { 0.0 };
+        self.last_tau = tau;
+        tau
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+    use crate::system::{SimConfig, System};
+
+    /// On a robot 1.2× heavier than the model, a torque history identifies 1.2.
+    #[test]
+    fn identifies_the_mass_factor() {
+        let nominal = Model::default();
+        for f in [0.8, 1.2] {
+            let mut p = Params::default();
+            p.m1 *= f;
+            p.m2 *= f;
+            p.i2 *= f;
+            let truth = Model::new(p).unwrap();
+            let mut sys = System::new(truth);
+            let s0 = crate::controller::balance::rest_state(&truth, 0.0);
+            sys.set_state(&s0, 0).unwrap();
+            let mut est = MassEstimate::new(0.01);
+            let period = 4e-3;
+            let sim = SimConfig::default();
+            let substeps = (period / sim.dt).round() as usize;
+            est.update(&nominal, sys.state(), 0.0, period);
+            for k in 0..100 {
+                let tau = 30.0 * (k as Real * 0.2).sin();
+                sys.advance(&sim, tau, substeps);
+                est.update(&nominal, sys.state(), tau, period);
+            }
+            assert!((est.factor() - f).abs() < 0.01 * f, "f = {f}: estimated {}", est.factor());
+        }
+    }
+}
