@@ -298,7 +298,7 @@ class AnalyticController:
         """`num_systems` controllers for the model `params` (None: the paper's values), run at
         `control_period` [s] (zero-order hold) with torques clamped to ±`torque_limit` [N m].
 
-        `robust=True`: hops are planned to land also at friction µ 0.2 and 0.8, and each hop
+        `robust=True`: hops are planned to land also at friction µ 0.3 and 0.8, and each hop
         first identifies the robot's mass factor (0.3 s of torque dither, 1 s of balancing)
         and scales its torques by it (docs/robust_hop.md). False: the paper's controller.
 
@@ -348,6 +348,21 @@ class AnalyticController:
         Raises ValueError for a non-finite length, invalid knee angles or a length no launch
         state reaches, IndexError for an index out of range.
         """
+    def set_hops(
+        self,
+        lengths: Sequence[float],
+        start_q2: float = 0.0,
+        landing_q2: float = 0.0,
+        indices: Sequence[int] | None = None,
+    ) -> None:
+        """Hop the `lengths` [m] back to back, for the systems in `indices` (all when None):
+        the first from the balanced configuration with knee angle `start_q2`, each landing in
+        `landing_q2` and the next starting there once the landing is balanced (error < 0.01);
+        with `robust=True` only the first hop identifies the mass. Every hop is planned here.
+        Raises ValueError for an empty list, a non-finite length or one that cannot be planned
+        (nothing changes then)."""
+    def hops_queued(self) -> list[int]:
+        """Hops still to come after each system's current one (0 unless it runs a sequence)."""
     def set_hop_from(
         self,
         launch_state: Sequence[float],

@@ -80,7 +80,7 @@ class AnalyticPolicy:
     and nominal parameters): ``AnalyticPolicy(env)``. Hop lengths are planned once per
     centimetre (about 4 s each, cached for the process). ``robust=True`` hops with the
     robust variant (``AnalyticController(robust=True)``: planned to land over friction
-    µ 0.2–0.8, the mass factor identified before each launch; about 6 s per plan);
+    µ 0.3–0.8, the mass factor identified before each launch; about 6 s per plan);
     balancing is the same in both.
     """
 

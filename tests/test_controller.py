@@ -86,6 +86,38 @@ def test_hop_half_metre_through_the_api_matches_the_plan() -> None:
     assert 0.28 * 0.85 <= predicted["flight_time"] <= 0.28 * 1.15
 
 
+def test_hop_sequence_through_the_api() -> None:
+    """`set_hops([0.5, 0.3, 0.7])` at the Hop task's 250 Hz / ±200 N m: each hop launches
+    once the previous landing is balanced and settles within 3 cm of its length."""
+    ctrl = AnalyticController(1, control_period=0.004, torque_limit=200.0)
+    with pytest.raises(ValueError, match="empty"):
+        ctrl.set_hops([])
+    with pytest.raises(ValueError, match="finite"):
+        ctrl.set_hops([0.5, float("nan")])
+    assert ctrl.phases() == ["balance"] and ctrl.hops_queued() == [0]  # unchanged
+    lengths = [0.5, 0.3, 0.7]
+    ctrl.set_hops(lengths)
+    assert ctrl.hops_queued() == [2]
+    sim = Simulator(1)
+    sim.set_state(rest(1, 0.0))
+    starts, queued = [0.0], 2
+    for _ in range(round(40.0 / ctrl.control_period)):
+        s = sim.get_state()
+        tau = ctrl.act(s, sim.in_contact)
+        if ctrl.hops_queued()[0] < queued:
+            queued = ctrl.hops_queued()[0]
+            starts.append(float(s[0, 0]))
+        sim.step(tau, round(ctrl.control_period / sim.dt))
+        s = sim.get_state()
+        rebalanced = hopper_env.balance_error(s[0], 0.0) < 0.01 and sim.in_contact[0]
+        if queued == 0 and ctrl.phases() == ["landing"] and rebalanced:
+            starts.append(float(s[0, 0]))
+            break
+    hops = np.diff(starts)
+    assert len(hops) == 3, starts
+    np.testing.assert_allclose(hops, lengths, atol=0.03)
+
+
 def test_plan_hop_and_helpers() -> None:
     p = hopper_env.plan_hop(0.6)
     assert p["predicted"]["success"] and abs(p["predicted"]["hop_length"] - 0.6) <= 0.03

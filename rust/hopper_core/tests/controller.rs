@@ -330,3 +330,57 @@ fn robust_hop_lands_on_a_heavier_robot() {
     assert!(robust.success(), "{robust:?}");
     assert!((robust.hop_length() - 0.5).abs() <= HOP_TOLERANCE, "hop {}", robust.hop_length());
 }
+
+/// Three hops back to back at the Hop task's control rate and torque limit: each
+/// lands and rebalances before the next launches, and each settles within 3 cm of
+/// its length (so the total is within 3 cm per hop of the sum).
+#[test]
+fn hop_sequence_lands_each_hop() {
+    use hopper_core::controller::hop::Phase;
+    use hopper_core::measure::HOP_TOLERANCE;
+    let task = hopper_core::task::TaskConfig::hop();
+    let run = RunConfig {
+        control_period: task.control_period,
+        torque_limit: task.torque_limit,
+        balanced_tol: task.balanced_tol,
+        ..RunConfig::default()
+    };
+    let m = Model::default();
+    let pc =
+        PolicyConfig { control_period: run.control_period, torque_limit: run.torque_limit, identify: None };
+    let planner = HopPlanner::shared(m, PlannerConfig { run, ..PlannerConfig::default() });
+    let mut policy = AnalyticPolicy::new(1, planner, pc).unwrap();
+    let lengths = [0.5, 0.3, 0.7];
+    assert!(policy.set_hops(0, &[], 0.0, 0.0).is_err());
+    policy.set_hops(0, &lengths, 0.0, 0.0).unwrap();
+    assert_eq!(policy.hops_queued(0), 2);
+    let mut sys = System::new(m);
+    sys.set_state(&rest_state(&m, 0.0), 0).unwrap();
+    let substeps = (run.control_period / run.sim.dt).round() as usize;
+    let mut starts = vec![0.0];
+    let mut queued = 2;
+    let q1d = balanced_q1(&m, 0.0);
+    for _ in 0..(40.0 / run.control_period) as usize {
+        let s = *sys.state();
+        let tau = policy.act_state(0, &s, sys.contact().in_contact);
+        if policy.hops_queued(0) < queued {
+            queued = policy.hops_queued(0);
+            starts.push(s[state::X]);
+        }
+        sys.advance(&run.sim, tau, substeps);
+        assert!(!fallen(&m, sys.state()) && sys.diverged().is_none(), "fell after {} hops", starts.len());
+        if queued == 0
+            && policy.phase(0) == Phase::Landing
+            && sys.contact().in_contact
+            && balance_error(sys.state(), q1d, 0.0) < task.balanced_tol
+        {
+            starts.push(sys.state()[state::X]);
+            break;
+        }
+    }
+    assert_eq!(starts.len(), 4, "the sequence did not finish: {starts:?}");
+    for (k, l) in lengths.iter().enumerate() {
+        let hop = starts[k + 1] - starts[k];
+        assert!((hop - l).abs() <= HOP_TOLERANCE, "hop {k}: {hop:.4} m for {l} m ({starts:?})");
+    }
+}

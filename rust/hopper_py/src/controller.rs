@@ -212,6 +212,31 @@ impl PyAnalyticController {
         py.allow_threads(|| idx.iter().try_for_each(|&i| policy.set_task(i, task))).map_err(to_py_err)
     }
 
+    /// Hop the `lengths` back to back and rebalance after each; the next hop launches
+    /// once the landing is balanced. All hops are planned here (GIL released).
+    #[pyo3(signature = (lengths, start_q2=0.0, landing_q2=0.0, indices=None))]
+    fn set_hops(
+        &mut self,
+        py: Python<'_>,
+        lengths: Vec<Real>,
+        start_q2: Real,
+        landing_q2: Real,
+        indices: Option<Vec<Int>>,
+    ) -> PyResult<()> {
+        if let Some(bad) = lengths.iter().find(|l| !l.is_finite()) {
+            return Err(PyValueError::new_err(format!("lengths must be finite, got {bad}")));
+        }
+        let idx = resolve_indices(indices, self.policy.len())?;
+        let policy = &mut self.policy;
+        py.allow_threads(|| idx.iter().try_for_each(|&i| policy.set_hops(i, &lengths, start_q2, landing_q2)))
+            .map_err(to_py_err)
+    }
+
+    /// Hops still to come after each system's current one (0 unless it runs a sequence).
+    fn hops_queued(&self) -> Vec<usize> {
+        (0..self.policy.len()).map(|i| self.policy.hops_queued(i)).collect()
+    }
+
     /// Hop from a given launch state `(q1, q2, q1dot, q2dot)` (the paper's η_d, say);
     /// with `correct`, the launch reference is shot to end exactly there.
     #[pyo3(signature = (launch_state, length, start_q2=0.0, landing_q2=0.0, correct=true, indices=None))]

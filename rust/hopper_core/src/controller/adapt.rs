@@ -126,6 +126,11 @@ impl AdaptiveHop {
         AdaptiveHop { config, estimate: MassEstimate::new(config.prior), t: 0.0, last_tau: 0.0 }
     }
 
+    /// The next hop of a sequence: the same estimate, no new identification.
+    pub fn identified(&self) -> AdaptiveHop {
+        AdaptiveHop { t: self.config.duration + self.config.settle, ..*self }
+    }
+
     /// [`HopState::act`] with the torque scaled by the estimate, preceded by the
     /// identification; the torque is limited to `±limit` (a non-finite one becomes 0).
     #[allow(clippy::too_many_arguments)]

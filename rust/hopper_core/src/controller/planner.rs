@@ -112,9 +112,11 @@ impl PlannerConfig {
     }
 }
 
-/// Friction coefficients the robust planner also lands under: the ends of the range
-/// µ ∈ [0.2, 0.8] of the robustness study (`examples/robust_study.rs`).
-pub const ROBUST_MU: [Real; 2] = [0.2, 0.8];
+/// Friction coefficients the robust planner also scores its plans under. Measured on
+/// the robustness study (`examples/robust_study.rs`, µ ∈ [0.2, 0.8]): with 0.2 in the
+/// set no plan beyond 0.3 m lands at µ = 0.2 anyway, and the plans chosen land in 22
+/// of its 40 cells; with {0.3, 0.8} (or {0.2, 0.3, 0.8}) in 24.
+pub const ROBUST_MU: [Real; 2] = [0.3, 0.8];
 
 /// A planned hop and what the planner's own simulation of it measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -4,10 +4,11 @@
 //! (not the ground deformation `u`).
 
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 use std::sync::Arc;
 
 use crate::controller::adapt::{AdaptiveHop, IdentifyConfig};
-use crate::controller::balance::BalanceGains;
+use crate::controller::balance::{balance_error, BalanceGains};
 use crate::controller::hop::{HopState, Phase};
 use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop};
 use crate::controller::tracking::{sine_point, tracking_torque};
@@ -18,6 +19,11 @@ use crate::state::State;
 
 /// Resolution of the hop-length grid the policy plans on \[m\].
 pub const HOP_GRID: Real = 0.01;
+
+/// Balance error ([`balance_error`]) below which a hop sequence launches its next
+/// hop: the Hop task's rebalanced tolerance, so the launch starts from the rest its
+/// reference assumes.
+pub const SEQUENCE_REST_TOL: Real = 1e-2;
 
 /// Number of observed state components: the state without `u`.
 pub const OBS_DIM: usize = 8;
@@ -94,8 +100,15 @@ impl PolicyConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 enum Mode {
     Balance(BalanceGains),
-    Hop(Arc<PlannedHop>, HopState, Option<AdaptiveHop>),
-    Sine { gains: BalanceGains, rho: Real, omega: Real, t: Real },
+    /// The current hop, its phase, its mass identification, and the hops still to
+    /// come after it ([`AnalyticPolicy::set_hops`]).
+    Hop(Arc<PlannedHop>, HopState, Option<AdaptiveHop>, VecDeque<Arc<PlannedHop>>),
+    Sine {
+        gains: BalanceGains,
+        rho: Real,
+        omega: Real,
+        t: Real,
+    },
 }
 
 /// One controller per system of a batch.
@@ -196,11 +209,13 @@ impl AnalyticPolicy {
         }
         self.modes[i] = match task {
             Task::Balance { q2 } => Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?),
-            Task::Hop(req) => Mode::Hop(self.plan_near(req)?, HopState::default(), self.adaptive()),
+            Task::Hop(req) => {
+                Mode::Hop(self.plan_near(req)?, HopState::default(), self.adaptive(), VecDeque::new())
+            }
             Task::HopFrom { request, launch_state, correct } => {
                 let eta = crate::controller::stance::StanceState::from(launch_state);
                 let plan = self.planner.plan_from_launch_state(request, eta, correct)?;
-                Mode::Hop(plan, HopState::default(), self.adaptive())
+                Mode::Hop(plan, HopState::default(), self.adaptive(), VecDeque::new())
             }
             Task::Sine { q2, rho, omega } => {
                 if !(rho.is_finite() && omega.is_finite() && omega > 0.0) {
@@ -238,11 +253,45 @@ impl AnalyticPolicy {
         self.config.identify.map(AdaptiveHop::new)
     }
 
+    /// Gives system `i` a sequence of hops, `lengths` back to back: the first from the
+    /// balanced configuration with knee angle `start_q2`, every one landing in
+    /// `landing_q2` (and the next starting there). Each next hop launches once the
+    /// landing is balanced within [`SEQUENCE_REST_TOL`]; with mass identification
+    /// ([`PolicyConfig::identify`]) only the first hop identifies. All hops are
+    /// planned here; a length that cannot be planned is an error and changes nothing.
+    pub fn set_hops(&mut self, i: usize, lengths: &[Real], start_q2: Real, landing_q2: Real) -> Result<()> {
+        if i >= self.modes.len() {
+            return Err(Error::Index { index: i, len: self.modes.len() });
+        }
+        if lengths.is_empty() {
+            return Err(Error::InvalidConfig { name: "hop lengths", reason: "the sequence is empty".into() });
+        }
+        let mut plans = lengths
+            .iter()
+            .enumerate()
+            .map(|(k, &length)| {
+                let start_q2 = if k == 0 { start_q2 } else { landing_q2 };
+                self.plan_near(HopRequest { length, start_q2, landing_q2 })
+            })
+            .collect::<Result<VecDeque<_>>>()?;
+        let first = plans.pop_front().expect("a non-empty sequence");
+        self.modes[i] = Mode::Hop(first, HopState::default(), self.adaptive(), plans);
+        Ok(())
+    }
+
+    /// Hops still to come after system `i`'s current one (0 unless it runs a sequence).
+    pub fn hops_queued(&self, i: usize) -> usize {
+        match &self.modes[i] {
+            Mode::Hop(.., queue) => queue.len(),
+            Mode::Balance(_) | Mode::Sine { .. } => 0,
+        }
+    }
+
     /// Resets system `i`'s phase, keeping its task.
     pub fn reset(&mut self, i: usize) {
         let fresh = self.adaptive();
         match &mut self.modes[i] {
-            Mode::Hop(_, hs, adaptive) => {
+            Mode::Hop(_, hs, adaptive, _) => {
                 *hs = HopState::default();
                 *adaptive = fresh;
             }
@@ -255,7 +304,7 @@ impl AnalyticPolicy {
     pub fn phase(&self, i: usize) -> Phase {
         match &self.modes[i] {
             Mode::Balance(_) | Mode::Sine { .. } => Phase::Balance,
-            Mode::Hop(_, hs, _) => hs.phase,
+            Mode::Hop(_, hs, ..) => hs.phase,
         }
     }
 
@@ -275,8 +324,22 @@ impl AnalyticPolicy {
         let (period, limit) = (self.config.control_period, self.config.torque_limit);
         let tau = match &mut self.modes[i] {
             Mode::Balance(g) => g.torque(m, &s),
-            Mode::Hop(plan, hs, None) => return hs.act(m, &plan.plan, &s, contact, period, limit),
-            Mode::Hop(plan, hs, Some(a)) => return a.act(m, &plan.plan, hs, &s, contact, period, limit),
+            Mode::Hop(plan, hs, adaptive, queue) => {
+                // A sequence launches its next hop once the landing has rebalanced.
+                if hs.phase == Phase::Landing
+                    && contact
+                    && !queue.is_empty()
+                    && balance_error(&s, plan.plan.landing.q1d, plan.plan.landing.q2d) < SEQUENCE_REST_TOL
+                {
+                    *plan = queue.pop_front().expect("a queued hop");
+                    *hs = HopState::default();
+                    *adaptive = adaptive.as_ref().map(AdaptiveHop::identified);
+                }
+                return match adaptive {
+                    None => hs.act(m, &plan.plan, &s, contact, period, limit),
+                    Some(a) => a.act(m, &plan.plan, hs, &s, contact, period, limit),
+                };
+            }
             Mode::Sine { gains, rho, omega, t } => {
                 // Reference at the middle of the hold interval.
                 let r = sine_point(m, gains, *rho, *omega, *t + 0.5 * period);
