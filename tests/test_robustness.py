@@ -176,7 +176,25 @@ def test_simulator_controller_and_task_batch_snapshots_continue_bit_identically(
         np.testing.assert_array_equal(b.reward, b2.reward)
 
 
-@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP1\x01\xff\xff", Simulator(2).get_snapshot()])
+def test_robust_sequence_snapshot_mid_identification_continues_bit_identically() -> None:
+    # Taken 0.2 s in, inside the mass-identification dither: the estimate, the dither's
+    # clock and the queued hops travel with the snapshot.
+    sim = Simulator(1)
+    sim.set_state(rest(1))
+    ctrl = AnalyticController(1, control_period=4e-3, torque_limit=200.0, robust=True)
+    ctrl.set_hops([0.4, 0.3])
+    for _ in range(50):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+    twin_sim, twin = pickle.loads(pickle.dumps(sim)), pickle.loads(pickle.dumps(ctrl))
+    assert twin.robust and twin.hops_queued() == [1]
+    for _ in range(1500):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+        twin_sim.step(twin.act(twin_sim.get_state(), twin_sim.in_contact), 16)
+    np.testing.assert_array_equal(twin_sim.get_state(), sim.get_state())
+    assert twin.phases() == ctrl.phases() and twin.hops_queued() == ctrl.hops_queued()
+
+
+@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP2\x01\xff\xff", Simulator(2).get_snapshot()])
 def test_bad_snapshots_are_refused_and_change_nothing(bad: bytes) -> None:
     sim = Simulator(3)
     before = sim.get_state()
