@@ -298,9 +298,11 @@ class AnalyticController:
         """`num_systems` controllers for the model `params` (None: the paper's values), run at
         `control_period` [s] (zero-order hold) with torques clamped to ±`torque_limit` [N m].
 
-        `robust=True`: hops are planned to land also at friction µ 0.3 and 0.8, and each hop
-        first identifies the robot's mass factor (0.3 s of torque dither, 1 s of balancing)
-        and scales its torques by it (docs/robust_hop.md). False: the paper's controller.
+        `robust=True` (docs/model.md §5.6): the controllers estimate the robot's mass factor
+        and scale their torques by it (balancing: from its own torques as it goes; each hop:
+        0.3 s of torque dither and 1 s of balancing before the launch), hops are planned to
+        land also at friction µ 0.3 and 0.8, and the flight's foot path is re-planned at
+        lift-off. Sine tracking is the paper's either way. False: the paper's controller.
 
         Raises ValueError for num_systems < 1, a non-positive or non-finite period or limit, or a
         period that is not a multiple of the physics step `DEFAULT_DT`.

@@ -78,10 +78,11 @@ class AnalyticPolicy:
 
     Built from the environment it will act in (its task, control rate, torque limit
     and nominal parameters): ``AnalyticPolicy(env)``. Hop lengths are planned once per
-    centimetre (about 4 s each, cached for the process). ``robust=True`` hops with the
-    robust variant (``AnalyticController(robust=True)``: planned to land over friction
-    µ 0.3–0.8, the mass factor identified before each launch; about 6 s per plan);
-    balancing is the same in both.
+    centimetre (about 4 s each, cached for the process). ``robust=True`` acts as
+    ``AnalyticController(robust=True)``: it estimates the robot's mass factor (balancing:
+    from its own torques as it goes; hops: with a 0.3 s dither before each launch) and
+    scales its torques by it, and hops are planned to land over friction µ 0.3–0.8 with
+    the flight re-planned at lift-off (about 6 s per plan).
     """
 
     def __init__(self, env: Any, *, landing_q2: float = 0.0, robust: bool = False) -> None:

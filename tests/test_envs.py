@@ -320,6 +320,30 @@ def test_analytic_policy_recovers_balance_in_95_percent_of_200_episodes() -> Non
     assert recovered.mean() >= 0.95, f"recovered {recovered.mean():.1%}"
 
 
+def test_robust_analytic_policy_recovers_balance_on_a_heavier_robot() -> None:
+    """Balance-v1 on a robot 20 % heavier than the model, 40 episodes: the paper's law
+    settles off target (its gravity feed-forward is the model's), the mass-adaptive one
+    recovers as at nominal (docs/balance_basin.txt)."""
+
+    def recovered(robust: bool) -> float:
+        venv = make_vec("hopper_env/Balance-v1", 40, mass_factor=1.2)
+        pol = AnalyticPolicy(venv, robust=robust)
+        obs, _ = venv.reset(seed=1000)
+        out = np.full(40, np.nan)
+        start = np.ones(40, bool)
+        while np.isnan(out).any():
+            a, _ = pol.predict(obs, episode_start=start)
+            obs, _, te, tr, info = venv.step(a)
+            start = te | tr
+            if "recovered" in info:
+                fresh = info["_recovered"] & np.isnan(out)
+                out[fresh] = info["recovered"][fresh]
+        return float(out.mean())
+
+    assert recovered(False) <= 0.2
+    assert recovered(True) >= 0.9
+
+
 def test_robust_analytic_policy_hops_on_a_heavier_robot() -> None:
     """Hop-v0 on a robot 20 % heavier than the model: the paper's controller falls, the
     robust one (mass identified before the launch, friction-robust plan, flight

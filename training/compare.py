@@ -87,13 +87,11 @@ class Policy:
 
 
 class Analytic(Policy):
-    """The paper's controller, or (``robust=True``) its robust hop, which differs from
-    it only in hops (docs/model.md §5.6), so it runs only there."""
+    """The paper's controller, or (``robust=True``) the robust variant (docs/model.md §5.6)."""
 
     def __init__(self, robust: bool = False) -> None:
         self.robust = robust
         self.name = "analytic_robust" if robust else "analytic"
-        self.task = "hop" if robust else None
 
     def bind(self, venv: Any) -> Any:
         from hopper_env import AnalyticPolicy

@@ -384,3 +384,46 @@ fn hop_sequence_lands_each_hop() {
         assert!((hop - l).abs() <= HOP_TOLERANCE, "hop {k}: {hop:.4} m for {l} m ({starts:?})");
     }
 }
+
+/// Balance-task episodes on a robot 20 % heavier than the model: the paper's law
+/// settles off its target (the gravity torque it feeds forward is the model's), the
+/// mass-adaptive one recovers as on the nominal robot.
+#[test]
+fn adaptive_balance_recovers_on_a_heavier_robot() {
+    use hopper_core::controller::adapt::IdentifyConfig;
+    use hopper_core::task::episode::Env;
+    let cfg = hopper_core::task::TaskConfig { mass_factor: 1.2, ..hopper_core::task::TaskConfig::balance() };
+    let m = Model::default();
+    let recovered = |identify: Option<IdentifyConfig>| {
+        let run = RunConfig {
+            control_period: cfg.control_period,
+            torque_limit: cfg.torque_limit,
+            ..RunConfig::default()
+        };
+        let planner = HopPlanner::shared(m, PlannerConfig { run, ..PlannerConfig::default() });
+        let pc =
+            PolicyConfig { control_period: cfg.control_period, torque_limit: cfg.torque_limit, identify };
+        let mut policy = AnalyticPolicy::new(1, planner, pc).unwrap();
+        let mut n = 0;
+        for k in 0..40 {
+            let mut env = Env::new(m, k);
+            env.seed(1000 + k as u64);
+            env.reset(&cfg, None).unwrap();
+            policy.set_task(0, Task::Balance { q2: env.ep.q_target.1 }).unwrap();
+            for _ in 0..cfg.max_steps() {
+                let s = *env.sys.state();
+                let tau = policy.act_state(0, &s, env.sys.contact().in_contact);
+                let out = env.step(&cfg, tau / cfg.torque_limit);
+                if out.termination.is_some() || out.truncated {
+                    break;
+                }
+            }
+            n += env.ep.recovered_at.is_some() as usize;
+        }
+        n
+    };
+    let paper = recovered(None);
+    let adaptive = recovered(Some(IdentifyConfig::default()));
+    assert!(paper <= 8, "the paper's law recovered {paper}/40");
+    assert!(adaptive >= 36, "the adaptive law recovered {adaptive}/40");
+}

@@ -12,10 +12,12 @@
 //! `Y = Δp2 + w Δt` on the known `U = τ Δt` (`Y = U / f`) gives `1/f` without the bias
 //! that noise in `Y` would put into the opposite regression. A controller that
 //! multiplies its torques by the estimate behaves on the true robot as it would on
-//! its model, up to the torque limit.
+//! its model, up to the torque limit: [`AdaptiveHop`] identifies before it launches,
+//! [`AdaptiveBalance`] while it balances.
 
 use serde::{Deserialize, Serialize};
 
+use crate::controller::balance::BalanceGains;
 use crate::controller::hop::{HopPlan, HopState, Phase};
 use crate::dynamics::Trig;
 use crate::math::Real;
@@ -163,6 +165,33 @@ impl AdaptiveHop {
             f * hs.torque(m, plan, obs, contact, period)
         };
         self.t += period;
+        let tau = if tau.is_finite() { tau.clamp(-limit, limit) } else { 0.0 };
+        self.last_tau = tau;
+        tau
+    }
+}
+
+/// Balancing (eq 13) with the torque scaled by a mass estimate that the recovery's own
+/// torques identify as it goes (no dither: a perturbed start or a push excites enough).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveBalance {
+    /// The estimate.
+    pub estimate: MassEstimate,
+    /// Torque applied over the last control period [N m].
+    last_tau: Real,
+}
+
+impl AdaptiveBalance {
+    /// Nothing identified yet; `prior` as in [`MassEstimate::new`].
+    pub fn new(prior: Real) -> AdaptiveBalance {
+        AdaptiveBalance { estimate: MassEstimate::new(prior), last_tau: 0.0 }
+    }
+
+    /// Eq (13) for `gains`, scaled by the estimate and limited to `±limit` (a non-finite
+    /// torque becomes 0).
+    pub fn act(&mut self, m: &Model, gains: &BalanceGains, obs: &State, period: Real, limit: Real) -> Real {
+        self.estimate.update(m, obs, self.last_tau, period);
+        let tau = self.estimate.factor() * gains.torque(m, obs);
         let tau = if tau.is_finite() { tau.clamp(-limit, limit) } else { 0.0 };
         self.last_tau = tau;
         tau

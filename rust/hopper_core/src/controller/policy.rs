@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::sync::Arc;
 
-use crate::controller::adapt::{AdaptiveHop, IdentifyConfig};
+use crate::controller::adapt::{AdaptiveBalance, AdaptiveHop, IdentifyConfig};
 use crate::controller::balance::{balance_error, BalanceGains};
 use crate::controller::hop::{HopState, Phase};
 use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop};
@@ -67,8 +67,9 @@ pub struct PolicyConfig {
     pub control_period: Real,
     /// Actuator torque limit [N m].
     pub torque_limit: Real,
-    /// Hops identify the robot's mass factor before they launch and scale their
-    /// torques by it ([`AdaptiveHop`]); `None`: the paper's controller.
+    /// The controllers estimate the robot's mass factor and scale their torques by it:
+    /// hops identify it before they launch ([`AdaptiveHop`]), balancing as it goes
+    /// ([`AdaptiveBalance`]); `None`: the paper's controller.
     pub identify: Option<IdentifyConfig>,
 }
 
@@ -99,7 +100,8 @@ impl PolicyConfig {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 enum Mode {
-    Balance(BalanceGains),
+    /// Eq (13) for a balanced configuration, with a mass estimate when the policy adapts.
+    Balance(BalanceGains, Option<AdaptiveBalance>),
     /// The current hop, its phase, its mass identification, and the hops still to
     /// come after it ([`AnalyticPolicy::set_hops`]).
     Hop(Arc<PlannedHop>, HopState, Option<AdaptiveHop>, VecDeque<Arc<PlannedHop>>),
@@ -177,7 +179,8 @@ impl AnalyticPolicy {
         }
         let model = *planner.model();
         let up = BalanceGains::for_knee_angle(&model, 0.0)?;
-        let modes = crate::batch::try_filled(n, Mode::Balance(up), "the controllers")?;
+        let adaptive = config.identify.map(|c| AdaptiveBalance::new(c.prior));
+        let modes = crate::batch::try_filled(n, Mode::Balance(up, adaptive), "the controllers")?;
         Ok(AnalyticPolicy { model, config, planner, modes })
     }
 
@@ -208,7 +211,9 @@ impl AnalyticPolicy {
             return Err(Error::Index { index: i, len: self.modes.len() });
         }
         self.modes[i] = match task {
-            Task::Balance { q2 } => Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?),
+            Task::Balance { q2 } => {
+                Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?, self.adaptive_balance())
+            }
             Task::Hop(req) => {
                 Mode::Hop(self.plan_near(req)?, HopState::default(), self.adaptive(), VecDeque::new())
             }
@@ -248,6 +253,11 @@ impl AnalyticPolicy {
         Ok(Arc::new(p))
     }
 
+    /// A fresh mass estimate for balancing, if the policy adapts.
+    fn adaptive_balance(&self) -> Option<AdaptiveBalance> {
+        self.config.identify.map(|c| AdaptiveBalance::new(c.prior))
+    }
+
     /// A fresh identification for a new hop, if the policy adapts.
     fn adaptive(&self) -> Option<AdaptiveHop> {
         self.config.identify.map(AdaptiveHop::new)
@@ -283,27 +293,27 @@ impl AnalyticPolicy {
     pub fn hops_queued(&self, i: usize) -> usize {
         match &self.modes[i] {
             Mode::Hop(.., queue) => queue.len(),
-            Mode::Balance(_) | Mode::Sine { .. } => 0,
+            Mode::Balance(..) | Mode::Sine { .. } => 0,
         }
     }
 
     /// Resets system `i`'s phase, keeping its task.
     pub fn reset(&mut self, i: usize) {
-        let fresh = self.adaptive();
+        let (fresh, fresh_balance) = (self.adaptive(), self.adaptive_balance());
         match &mut self.modes[i] {
             Mode::Hop(_, hs, adaptive, _) => {
                 *hs = HopState::default();
                 *adaptive = fresh;
             }
             Mode::Sine { t, .. } => *t = 0.0,
-            Mode::Balance(_) => {}
+            Mode::Balance(_, adaptive) => *adaptive = fresh_balance,
         }
     }
 
     /// Current phase of system `i` (`Balance` for a balance task).
     pub fn phase(&self, i: usize) -> Phase {
         match &self.modes[i] {
-            Mode::Balance(_) | Mode::Sine { .. } => Phase::Balance,
+            Mode::Balance(..) | Mode::Sine { .. } => Phase::Balance,
             Mode::Hop(_, hs, ..) => hs.phase,
         }
     }
@@ -312,7 +322,7 @@ impl AnalyticPolicy {
     pub fn plan(&self, i: usize) -> Option<&Arc<PlannedHop>> {
         match &self.modes[i] {
             Mode::Hop(p, ..) => Some(p),
-            Mode::Balance(_) | Mode::Sine { .. } => None,
+            Mode::Balance(..) | Mode::Sine { .. } => None,
         }
     }
 
@@ -323,7 +333,8 @@ impl AnalyticPolicy {
         s.fixed_rows_mut::<OBS_DIM>(0).copy_from_slice(obs);
         let (period, limit) = (self.config.control_period, self.config.torque_limit);
         let tau = match &mut self.modes[i] {
-            Mode::Balance(g) => g.torque(m, &s),
+            Mode::Balance(g, None) => g.torque(m, &s),
+            Mode::Balance(g, Some(a)) => return a.act(m, g, &s, period, limit),
             Mode::Hop(plan, hs, adaptive, queue) => {
                 // A sequence launches its next hop once the landing has rebalanced.
                 if hs.phase == Phase::Landing
