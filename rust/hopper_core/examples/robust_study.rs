@@ -36,11 +36,7 @@ impl HopController for One<'_> {
 }
 
 fn truth(mu: Real, mass: Real) -> Model {
-    let mut p = Params { mu, ..Params::default() };
-    p.m1 *= mass;
-    p.m2 *= mass;
-    p.i2 *= mass;
-    Model::new(p).expect("a valid model")
+    Model::new(Params { mu, ..Params::default() }.with_mass_factor(mass)).expect("a valid model")
 }
 
 /// A grid cell as a hashable key (lengths and factors are exact decimals here).
@@ -49,13 +45,7 @@ fn cell(lh: Real, mu: Real, mass: Real) -> [u64; 3] {
 }
 
 fn main() {
-    let task = TaskConfig::hop();
-    let run = RunConfig {
-        control_period: task.control_period,
-        torque_limit: task.torque_limit,
-        balanced_tol: task.balanced_tol,
-        ..RunConfig::default()
-    };
+    let run = RunConfig::for_task(&TaskConfig::hop());
     let nominal = Model::default();
     let paper = PlannerConfig { run, ..PlannerConfig::default() };
     let robust = PlannerConfig::robust(run);

@@ -135,6 +135,13 @@ pub const N_PARAMS: usize = 14;
 for_each_param!(define_params);
 
 impl Params {
+    /// These parameters with every mass and inertia (`m1`, `m2`, `I2`) scaled by `f`: a
+    /// robot lighter or heavier than the model (docs/model.md §5.6: this scales the
+    /// whole equations of motion).
+    pub fn with_mass_factor(self, f: Real) -> Params {
+        Params { m1: self.m1 * f, m2: self.m2 * f, i2: self.i2 * f, ..self }
+    }
+
     /// Checks every parameter; the error names the first one that is wrong.
     pub fn validate(&self) -> Result<()> {
         for (spec, value) in PARAM_SPECS.iter().zip(self.to_array()) {

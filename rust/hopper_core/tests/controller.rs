@@ -290,18 +290,9 @@ fn robust_hop_lands_on_a_heavier_robot() {
     use hopper_core::controller::adapt::IdentifyConfig;
     use hopper_core::measure::HOP_TOLERANCE;
     let task = hopper_core::task::TaskConfig::hop();
-    let run = RunConfig {
-        control_period: task.control_period,
-        torque_limit: task.torque_limit,
-        balanced_tol: task.balanced_tol,
-        ..RunConfig::default()
-    };
+    let run = RunConfig::for_task(&task);
     let nominal = Model::default();
-    let mut p = hopper_core::Params::default();
-    p.m1 *= 1.2;
-    p.m2 *= 1.2;
-    p.i2 *= 1.2;
-    let truth = Model::new(p).unwrap();
+    let truth = Model::new(hopper_core::Params::default().with_mass_factor(1.2)).unwrap();
     let hop = |robust: bool| {
         let config = if robust {
             PlannerConfig::robust(run)
@@ -339,12 +330,7 @@ fn hop_sequence_lands_each_hop() {
     use hopper_core::controller::hop::Phase;
     use hopper_core::measure::HOP_TOLERANCE;
     let task = hopper_core::task::TaskConfig::hop();
-    let run = RunConfig {
-        control_period: task.control_period,
-        torque_limit: task.torque_limit,
-        balanced_tol: task.balanced_tol,
-        ..RunConfig::default()
-    };
+    let run = RunConfig::for_task(&task);
     let m = Model::default();
     let pc =
         PolicyConfig { control_period: run.control_period, torque_limit: run.torque_limit, identify: None };

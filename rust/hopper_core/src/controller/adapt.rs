@@ -209,11 +209,7 @@ mod tests {
     fn identifies_the_mass_factor() {
         let nominal = Model::default();
         for f in [0.8, 1.2] {
-            let mut p = Params::default();
-            p.m1 *= f;
-            p.m2 *= f;
-            p.i2 *= f;
-            let truth = Model::new(p).unwrap();
+            let truth = Model::new(Params::default().with_mass_factor(f)).unwrap();
             let mut sys = System::new(truth);
             let s0 = crate::controller::balance::rest_state(&truth, 0.0);
             sys.set_state(&s0, 0).unwrap();

@@ -40,6 +40,19 @@ impl Default for RunConfig {
     }
 }
 
+impl RunConfig {
+    /// How a task runs its controller: its control period, torque limit and balanced
+    /// tolerance (the physics step is the default, as in the tasks).
+    pub fn for_task(task: &crate::task::TaskConfig) -> RunConfig {
+        RunConfig {
+            control_period: task.control_period,
+            torque_limit: task.torque_limit,
+            balanced_tol: task.balanced_tol,
+            ..RunConfig::default()
+        }
+    }
+}
+
 /// What happened in one hop.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct HopMetrics {

@@ -273,9 +273,6 @@ impl AnalyticPolicy {
         if i >= self.modes.len() {
             return Err(Error::Index { index: i, len: self.modes.len() });
         }
-        if lengths.is_empty() {
-            return Err(Error::InvalidConfig { name: "hop lengths", reason: "the sequence is empty".into() });
-        }
         let mut plans = lengths
             .iter()
             .enumerate()
@@ -284,7 +281,9 @@ impl AnalyticPolicy {
                 self.plan_near(HopRequest { length, start_q2, landing_q2 })
             })
             .collect::<Result<VecDeque<_>>>()?;
-        let first = plans.pop_front().expect("a non-empty sequence");
+        let Some(first) = plans.pop_front() else {
+            return Err(Error::InvalidConfig { name: "hop lengths", reason: "the sequence is empty".into() });
+        };
         self.modes[i] = Mode::Hop(first, HopState::default(), self.adaptive(), plans);
         Ok(())
     }
@@ -337,12 +336,11 @@ impl AnalyticPolicy {
             Mode::Balance(g, Some(a)) => return a.act(m, g, &s, period, limit),
             Mode::Hop(plan, hs, adaptive, queue) => {
                 // A sequence launches its next hop once the landing has rebalanced.
-                if hs.phase == Phase::Landing
+                let rested = hs.phase == Phase::Landing
                     && contact
-                    && !queue.is_empty()
-                    && balance_error(&s, plan.plan.landing.q1d, plan.plan.landing.q2d) < SEQUENCE_REST_TOL
-                {
-                    *plan = queue.pop_front().expect("a queued hop");
+                    && balance_error(&s, plan.plan.landing.q1d, plan.plan.landing.q2d) < SEQUENCE_REST_TOL;
+                if let Some(next) = if rested { queue.pop_front() } else { None } {
+                    *plan = next;
                     *hs = HopState::default();
                     *adaptive = adaptive.as_ref().map(AdaptiveHop::identified);
                 }

@@ -123,10 +123,7 @@ impl Env {
     /// randomisation), its target and its start state. `target` fixes the target.
     pub fn reset(&mut self, cfg: &TaskConfig, target: Option<Real>) -> Result<()> {
         let rng = &mut self.rng;
-        let mut p = cfg.params;
-        p.m1 *= cfg.mass_factor;
-        p.m2 *= cfg.mass_factor;
-        p.i2 *= cfg.mass_factor;
+        let mut p = cfg.params.with_mass_factor(cfg.mass_factor);
         if cfg.mass_scale > 0.0 {
             let s1 = uniform(rng, (1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale));
             let s2 = uniform(rng, (1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale));
