@@ -8,9 +8,13 @@
 //! `τ = f (ṗ2 + w)`, with `p2 = M[3,:] q̇` and `w = ∂V/∂q2 − ∂T/∂q2`
 //!
 //! evaluated on the nominal model. Integrated over a control period of constant torque
-//! this needs no differentiation: `τ Δt = f (Δp2 + w Δt)`. Regressing the measured
-//! `Y = Δp2 + w Δt` on the known `U = τ Δt` (`Y = U / f`) gives `1/f` without the bias
-//! that noise in `Y` would put into the opposite regression. A controller that
+//! this needs no differentiation: `τ Δt = f (Δp2 + w Δt)`, so `Y = Δp2 + w Δt` is
+//! `U / f` with the known `U = τ Δt`. In closed loop the torque is computed from the
+//! same noisy observations that `Y` is, so least squares of `Y` on `U` is biased by
+//! sensor noise; the estimate is an instrumental-variable one, `1/f = Σ z Y / Σ z U`,
+//! with an instrument `z` that is correlated with `U` but not with the noise in `Y`:
+//! the identification dither before a hop, the torque of the period before while
+//! balancing (computed from an earlier, independent observation). A controller that
 //! multiplies its torques by the estimate behaves on the true robot as it would on
 //! its model, up to the torque limit: [`AdaptiveHop`] identifies before it launches,
 //! [`AdaptiveBalance`] while it balances.
@@ -32,9 +36,9 @@ pub struct MassEstimate {
     pub prior: Real,
     /// Estimates are kept inside `[1/limit, limit]`.
     pub limit: Real,
-    /// `Σ U Y` [(N m s)²].
+    /// `Σ z Y` [(N m s)²].
     suy: Real,
-    /// `Σ U²` [(N m s)²].
+    /// `Σ z U` [(N m s)²].
     suu: Real,
     /// `(p2, w)` at the previous observation.
     last: Option<(Real, Real)>,
@@ -53,17 +57,18 @@ impl MassEstimate {
     }
 
     /// Adds the period that ends at observation `obs`, over which torque `tau` was held
-    /// for `period` seconds (the torque actually applied, after the limit). Call once
-    /// per control period; the first call only records `obs`.
-    pub fn update(&mut self, m: &Model, obs: &State, tau: Real, period: Real) {
+    /// for `period` seconds (the torque actually applied, after the limit), with the
+    /// instrument `z` [N m] (see the module docs; `z = tau` is plain least squares, for
+    /// noise-free data). Call once per control period; the first call only records `obs`.
+    pub fn update(&mut self, m: &Model, obs: &State, tau: Real, z: Real, period: Real) {
         let now = knee_terms(m, obs);
         if let Some((p_prev, w_prev)) = self.last {
             // Trapezoidal rule for ∫ w dt over the period.
             let y = now.0 - p_prev + 0.5 * (w_prev + now.1) * period;
-            let u = tau * period;
-            if y.is_finite() && u.is_finite() {
-                self.suy += u * y;
-                self.suu += u * u;
+            let (u, z) = (tau * period, z * period);
+            if y.is_finite() && u.is_finite() && z.is_finite() {
+                self.suy += z * y;
+                self.suu += z * u;
             }
         }
         self.last = Some(now);
@@ -120,12 +125,20 @@ pub struct AdaptiveHop {
     t: Real,
     /// Torque applied over the last control period [N m].
     last_tau: Real,
+    /// The dither in it [N m]: the instrument.
+    last_dither: Real,
 }
 
 impl AdaptiveHop {
     /// Nothing identified yet.
     pub fn new(config: IdentifyConfig) -> AdaptiveHop {
-        AdaptiveHop { config, estimate: MassEstimate::new(config.prior), t: 0.0, last_tau: 0.0 }
+        AdaptiveHop {
+            config,
+            estimate: MassEstimate::new(config.prior),
+            t: 0.0,
+            last_tau: 0.0,
+            last_dither: 0.0,
+        }
     }
 
     /// The next hop of a sequence: the same estimate, no new identification.
@@ -149,13 +162,14 @@ impl AdaptiveHop {
         let c = self.config;
         let identifying = self.t < c.duration;
         if identifying {
-            self.estimate.update(m, obs, self.last_tau, period);
+            self.estimate.update(m, obs, self.last_tau, self.last_dither, period);
         }
         let f = self.estimate.factor();
+        // The dither at the middle of the hold interval.
+        let phase = 2.0 * std::f64::consts::PI * (self.t + 0.5 * period) / c.dither_period;
+        self.last_dither = if identifying { c.amplitude * phase.sin() } else { 0.0 };
         let tau = if identifying {
-            // The dither at the middle of the hold interval.
-            let phase = 2.0 * std::f64::consts::PI * (self.t + 0.5 * period) / c.dither_period;
-            f * plan.start.torque(m, obs) + c.amplitude * phase.sin()
+            f * plan.start.torque(m, obs) + self.last_dither
         } else if self.t < c.duration + c.settle {
             f * plan.start.torque(m, obs)
         } else {
@@ -177,23 +191,25 @@ impl AdaptiveHop {
 pub struct AdaptiveBalance {
     /// The estimate.
     pub estimate: MassEstimate,
-    /// Torque applied over the last control period [N m].
-    last_tau: Real,
+    /// Torques applied over the last two control periods, the latest first [N m].
+    last_tau: [Real; 2],
 }
 
 impl AdaptiveBalance {
     /// Nothing identified yet; `prior` as in [`MassEstimate::new`].
     pub fn new(prior: Real) -> AdaptiveBalance {
-        AdaptiveBalance { estimate: MassEstimate::new(prior), last_tau: 0.0 }
+        AdaptiveBalance { estimate: MassEstimate::new(prior), last_tau: [0.0; 2] }
     }
 
     /// Eq (13) for `gains`, scaled by the estimate and limited to `±limit` (a non-finite
     /// torque becomes 0).
     pub fn act(&mut self, m: &Model, gains: &BalanceGains, obs: &State, period: Real, limit: Real) -> Real {
-        self.estimate.update(m, obs, self.last_tau, period);
+        // The instrument: the torque of the period before, computed from an earlier
+        // observation than the two that the period's Y is measured from.
+        self.estimate.update(m, obs, self.last_tau[0], self.last_tau[1], period);
         let tau = self.estimate.factor() * gains.torque(m, obs);
         let tau = if tau.is_finite() { tau.clamp(-limit, limit) } else { 0.0 };
-        self.last_tau = tau;
+        self.last_tau = [tau, self.last_tau[0]];
         tau
     }
 }
@@ -217,11 +233,11 @@ mod tests {
             let period = 4e-3;
             let sim = SimConfig::default();
             let substeps = (period / sim.dt).round() as usize;
-            est.update(&nominal, sys.state(), 0.0, period);
+            est.update(&nominal, sys.state(), 0.0, 0.0, period);
             for k in 0..100 {
                 let tau = 30.0 * (k as Real * 0.2).sin();
                 sys.advance(&sim, tau, substeps);
-                est.update(&nominal, sys.state(), tau, period);
+                est.update(&nominal, sys.state(), tau, tau, period);
             }
             assert!((est.factor() - f).abs() < 0.01 * f, "f = {f}: estimated {}", est.factor());
         }
