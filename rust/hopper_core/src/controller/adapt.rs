@@ -53,7 +53,9 @@ impl MassEstimate {
     /// The current estimate of `f`.
     pub fn factor(&self) -> Real {
         let inv = (self.prior + self.suy) / (self.prior + self.suu);
-        (1.0 / inv).clamp(1.0 / self.limit, self.limit)
+        // `max` also turns a NaN limit (a corrupt snapshot) into 1: clamp needs lo <= hi.
+        let limit = self.limit.max(1.0);
+        (1.0 / inv).clamp(1.0 / limit, limit)
     }
 
     /// Adds the period that ends at observation `obs`, over which torque `tau` was held

@@ -146,13 +146,16 @@ impl AnalyticPolicy {
         }
         let mut p = AnalyticPolicy::new(modes.len().max(1), HopPlanner::shared(model, planner), config)?;
         for (i, m) in modes.iter().enumerate() {
-            if let Mode::Hop(plan, ..) = m {
-                let r = &plan.plan.launch;
-                if r.points.is_empty() || !(r.dt.is_finite() && r.dt > 0.0) {
-                    return Err(Error::InvalidConfig {
-                        name: "snapshot",
-                        reason: format!("controller {i}: bad launch reference"),
-                    });
+            if let Mode::Hop(plan, _, _, queue) = m {
+                // The current hop and every queued one: a reference without points
+                // would fail when its launch is reached.
+                for r in std::iter::once(plan).chain(queue).map(|p| &p.plan.launch) {
+                    if r.points.is_empty() || !(r.dt.is_finite() && r.dt > 0.0) {
+                        return Err(Error::InvalidConfig {
+                            name: "snapshot",
+                            reason: format!("controller {i}: bad launch reference"),
+                        });
+                    }
                 }
             }
         }
