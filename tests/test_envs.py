@@ -304,12 +304,12 @@ def test_versions_are_checked() -> None:
 # --- the analytic baseline ----------------------------------------------------------------------
 
 
-def test_analytic_policy_recovers_balance_in_95_percent_of_200_episodes() -> None:
-    venv = make_vec("hopper_env/Balance-v0", 200)
-    pol = AnalyticPolicy(venv)
-    obs, _ = venv.reset(seed=2026)
-    recovered = np.full(200, np.nan)
-    start = np.ones(200, bool)
+def recovery_rate(venv, pol, seed: int) -> float:
+    """Share of one batch of episodes (one per env, seeded from `seed`) that `pol` recovers."""
+    n = venv.num_envs
+    obs, _ = venv.reset(seed=seed)
+    recovered = np.full(n, np.nan)
+    start = np.ones(n, bool)
     while np.isnan(recovered).any():
         a, _ = pol.predict(obs, episode_start=start)
         obs, _, te, tr, info = venv.step(a)
@@ -317,7 +317,13 @@ def test_analytic_policy_recovers_balance_in_95_percent_of_200_episodes() -> Non
         if "recovered" in info:
             fresh = info["_recovered"] & np.isnan(recovered)
             recovered[fresh] = info["recovered"][fresh]
-    assert recovered.mean() >= 0.95, f"recovered {recovered.mean():.1%}"
+    return float(recovered.mean())
+
+
+def test_analytic_policy_recovers_balance_in_95_percent_of_200_episodes() -> None:
+    venv = make_vec("hopper_env/Balance-v0", 200)
+    rate = recovery_rate(venv, AnalyticPolicy(venv), seed=2026)
+    assert rate >= 0.95, f"recovered {rate:.1%}"
 
 
 def test_robust_analytic_policy_recovers_balance_on_a_heavier_robot() -> None:
@@ -327,18 +333,7 @@ def test_robust_analytic_policy_recovers_balance_on_a_heavier_robot() -> None:
 
     def recovered(robust: bool) -> float:
         venv = make_vec("hopper_env/Balance-v1", 40, mass_factor=1.2)
-        pol = AnalyticPolicy(venv, robust=robust)
-        obs, _ = venv.reset(seed=1000)
-        out = np.full(40, np.nan)
-        start = np.ones(40, bool)
-        while np.isnan(out).any():
-            a, _ = pol.predict(obs, episode_start=start)
-            obs, _, te, tr, info = venv.step(a)
-            start = te | tr
-            if "recovered" in info:
-                fresh = info["_recovered"] & np.isnan(out)
-                out[fresh] = info["recovered"][fresh]
-        return float(out.mean())
+        return recovery_rate(venv, AnalyticPolicy(venv, robust=robust), seed=1000)
 
     assert recovered(False) <= 0.2
     assert recovered(True) >= 0.9

@@ -9,31 +9,17 @@ use std::time::Instant;
 
 use hopper_core::controller::adapt::IdentifyConfig;
 use hopper_core::controller::balance::{balanced_q1, rest_state};
-use hopper_core::controller::evaluate::{run_hop_with, HopController, HopMetrics, RunConfig};
-use hopper_core::controller::hop::Phase;
+use hopper_core::controller::evaluate::{run_hop_with, HopMetrics, PolicySystem, RunConfig};
 use hopper_core::controller::planner::{HopPlanner, HopRequest, PlannerConfig};
 use hopper_core::controller::policy::{AnalyticPolicy, PolicyConfig, Task};
 use hopper_core::controller::stance::StanceState;
 use hopper_core::measure::HOP_TOLERANCE;
-use hopper_core::state::State;
 use hopper_core::task::TaskConfig;
 use hopper_core::{Model, Params, Real};
 
 const LENGTHS: [Real; 5] = [0.3, 0.4, 0.5, 0.6, 0.7];
 const MUS: [Real; 5] = [0.4, 0.2, 0.3, 0.6, 0.8];
 const MASSES: [Real; 3] = [1.0, 0.8, 1.2];
-
-/// The batched policy (one system) as the evaluator's controller.
-struct One<'a>(&'a mut AnalyticPolicy);
-
-impl HopController for One<'_> {
-    fn act(&mut self, obs: &State, contact: bool) -> Real {
-        self.0.act_state(0, obs, contact)
-    }
-    fn phase(&self) -> Phase {
-        self.0.phase(0)
-    }
-}
 
 fn truth(mu: Real, mass: Real) -> Model {
     Model::new(Params { mu, ..Params::default() }.with_mass_factor(mass)).expect("a valid model")
@@ -129,7 +115,7 @@ fn main() {
                                 &run,
                                 &landing,
                                 give_up,
-                                &mut One(&mut policy),
+                                &mut PolicySystem(&mut policy, 0),
                             )
                         }
                         Err(_) => HopMetrics { fell: true, ..HopMetrics::default() },

@@ -155,21 +155,9 @@ fn sine_tracking_holds_inside_the_documented_range() {
     }
 }
 
-use hopper_core::controller::evaluate::{run_hop_with, run_launch, HopController, HopMetrics};
-use hopper_core::controller::hop::{HopPlan, Phase};
+use hopper_core::controller::evaluate::{run_hop_with, run_launch, HopMetrics, PolicySystem};
+use hopper_core::controller::hop::HopPlan;
 use hopper_core::controller::launch::{corrected_reference, launch_reference, LaunchSpec};
-
-/// System 0 of a policy, seen as a hop controller.
-struct PolicyRunner<'a>(&'a mut AnalyticPolicy);
-
-impl HopController for PolicyRunner<'_> {
-    fn act(&mut self, obs: &State, contact: bool) -> Real {
-        self.0.act_state(0, obs, contact)
-    }
-    fn phase(&self) -> Phase {
-        self.0.phase(0)
-    }
-}
 
 /// A hop of `request` through the batched policy, measured like the planner measures.
 fn policy_hop(request: HopRequest) -> (HopMetrics, HopMetrics) {
@@ -186,7 +174,7 @@ fn policy_hop(request: HopRequest) -> (HopMetrics, HopMetrics) {
         &p.config().run,
         &landing,
         give_up,
-        &mut PolicyRunner(&mut policy),
+        &mut PolicySystem(&mut policy, 0),
     );
     (measured, planned.predicted)
 }
@@ -312,7 +300,7 @@ fn robust_hop_lands_on_a_heavier_robot() {
             &run,
             &landing,
             give_up,
-            &mut PolicyRunner(&mut policy),
+            &mut PolicySystem(&mut policy, 0),
         )
     };
     let paper = hop(false);

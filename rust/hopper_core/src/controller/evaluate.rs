@@ -193,6 +193,20 @@ pub trait HopController {
     fn phase(&self) -> Phase;
 }
 
+/// One system of a batched [`AnalyticPolicy`](crate::controller::policy::AnalyticPolicy)
+/// as a [`HopController`]: `PolicySystem(&mut policy, i)`.
+pub struct PolicySystem<'a>(pub &'a mut crate::controller::policy::AnalyticPolicy, pub usize);
+
+impl HopController for PolicySystem<'_> {
+    fn act(&mut self, obs: &State, contact: bool) -> Real {
+        self.0.act_state(self.1, obs, contact)
+    }
+
+    fn phase(&self) -> Phase {
+        self.0.phase(self.1)
+    }
+}
+
 /// The planner's view of a policy: one [`HopState`] on one plan, torque-limited.
 pub struct PlanRunner<'a> {
     /// The controller's model (what it believes, not necessarily the true model).

@@ -269,7 +269,7 @@ impl HopPlanner {
             liftoff: None,
         };
         let s0 = rest_state(m, request.start_q2);
-        let mut h = run_hop(m, m, &plan, &s0, &cfg.run);
+        let (mut h, mut liftoff) = run_hop_liftoff(m, m, &plan, &s0, &cfg.run);
         for _ in 0..corrections {
             if h.touchdown.is_none() {
                 break;
@@ -278,12 +278,12 @@ impl HopPlanner {
             if h.success() {
                 plan.path_length += request.length - h.hop_length();
             }
-            h = run_hop(m, m, &plan, &s0, &cfg.run);
+            (h, liftoff) = run_hop_liftoff(m, m, &plan, &s0, &cfg.run);
         }
         if cfg.replan_flight && h.success() {
-            // The re-planned path needs the planned lift-off; on the nominal model it
-            // is the path just simulated, up to rounding.
-            plan.liftoff = run_hop_liftoff(m, m, &plan, &s0, &cfg.run).1;
+            // The re-planned path needs the planned lift-off: that of the run just
+            // simulated, whose path the re-planned one reproduces up to rounding.
+            plan.liftoff = liftoff;
             h = run_hop(m, m, &plan, &s0, &cfg.run);
         }
         let robust = if h.success() {
