@@ -23,6 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::controller::balance::BalanceGains;
 use crate::controller::hop::{HopPlan, HopState, Phase};
+use crate::controller::limit_torque;
 use crate::dynamics::Trig;
 use crate::math::Real;
 use crate::params::Model;
@@ -181,7 +182,7 @@ impl AdaptiveHop {
             f * hs.torque(m, plan, obs, contact, period)
         };
         self.t += period;
-        let tau = if tau.is_finite() { tau.clamp(-limit, limit) } else { 0.0 };
+        let tau = limit_torque(tau, limit);
         self.last_tau = tau;
         tau
     }
@@ -210,7 +211,7 @@ impl AdaptiveBalance {
         // observation than the two that the period's Y is measured from.
         self.estimate.update(m, obs, self.last_tau[0], self.last_tau[1], period);
         let tau = self.estimate.factor() * gains.torque(m, obs);
-        let tau = if tau.is_finite() { tau.clamp(-limit, limit) } else { 0.0 };
+        let tau = limit_torque(tau, limit);
         self.last_tau = [tau, self.last_tau[0]];
         tau
     }

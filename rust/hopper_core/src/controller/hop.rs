@@ -133,11 +133,7 @@ impl HopState {
             self.begin(obs);
         }
         let tau = self.torque(m, plan, obs, contact, period);
-        if tau.is_finite() {
-            tau.clamp(-limit, limit)
-        } else {
-            0.0
-        }
+        crate::controller::limit_torque(tau, limit)
     }
 
     /// Torque for the next control period of length `period`, and the phase update.

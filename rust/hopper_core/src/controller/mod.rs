@@ -12,3 +12,15 @@ pub mod planner;
 pub mod policy;
 pub mod stance;
 pub mod tracking;
+
+use crate::math::Real;
+
+/// What an actuator with limit `±limit` applies for a commanded torque: the torque
+/// clamped, or 0 for a non-finite one (a controller never passes NaN to the physics).
+pub fn limit_torque(tau: Real, limit: Real) -> Real {
+    if tau.is_finite() {
+        tau.clamp(-limit, limit)
+    } else {
+        0.0
+    }
+}

@@ -359,11 +359,7 @@ impl AnalyticPolicy {
                 tracking_torque(m, gains, &s, &r)
             }
         };
-        if tau.is_finite() {
-            tau.clamp(-limit, limit)
-        } else {
-            0.0
-        }
+        crate::controller::limit_torque(tau, limit)
     }
 
     /// [`act_one`](Self::act_one) on a full state (its `u` is not read).
