@@ -107,9 +107,10 @@ pub struct IdentifyConfig {
 }
 
 impl Default for IdentifyConfig {
-    /// Chosen on `examples/robust_study.rs`: 0.3 s of ±30 N m at 10 Hz identifies
-    /// `f` to about 1 % (the launch then behaves as on the nominal model), and 1 s
-    /// brings the hopper back to rest.
+    /// Chosen on `examples/robust_study.rs`: with 0.3 s of ±30 N m at 10 Hz and 1 s
+    /// of balancing, identification alone lands 16 of its 40 cells (the paper's
+    /// controller 4); the unit test below identifies ×0.8 and ×1.2 within 1 % from a
+    /// 0.4 s, 30 N m sine.
     fn default() -> Self {
         IdentifyConfig { duration: 0.3, amplitude: 30.0, dither_period: 0.1, settle: 1.0, prior: 0.01 }
     }
