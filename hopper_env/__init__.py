@@ -17,6 +17,7 @@ import gymnasium as _gym
 from hopper_env._core import (
     DEFAULT_DT,
     DEFAULT_MAX_PENETRATION,
+    HOP_TOLERANCE,
     STATE_NAMES,
     AnalyticController,
     Params,
@@ -36,6 +37,7 @@ for _id, _cls in (
     ("Balance-v0", "Balance"),
     ("Balance-v1", "BalanceV1"),
     ("Hop-v0", "Hop"),
+    ("Hop-v1", "HopV1"),
 ):
     if f"hopper_env/{_id}" not in _gym.registry:
         _gym.register(
@@ -50,6 +52,7 @@ from hopper_env.policy import AnalyticPolicy  # noqa: E402  (needs the core abov
 __all__ = [
     "DEFAULT_DT",
     "DEFAULT_MAX_PENETRATION",
+    "HOP_TOLERANCE",
     "STATE_NAMES",
     "AnalyticController",
     "AnalyticPolicy",

@@ -10,6 +10,7 @@ from typing_extensions import Self
 __all__ = [
     "DEFAULT_DT",
     "DEFAULT_MAX_PENETRATION",
+    "HOP_TOLERANCE",
     "STATE_BOUNDS",
     "STATE_NAMES",
     "AnalyticController",
@@ -41,6 +42,9 @@ DEFAULT_DT: Final[float]
 """Default physics step [s] (RK4, 0.25 ms)."""
 DEFAULT_MAX_PENETRATION: Final[float]
 """Default ground penetration [m] beyond which a system is flagged diverged (5 cm)."""
+HOP_TOLERANCE: Final[float]
+"""A hop succeeds when it lands, rebalances and settles within this of the requested
+length [m] (3 cm): Hop-v1's success, the robust controller's planner and study."""
 
 @final
 class Params:
@@ -472,8 +476,8 @@ class TaskBatch:
     max_target_q2: float
     """Largest |q2d| a Balance target may ask for [rad]."""
     obs_names: list[str]
-    """Names of the observation's components, in index order (the latest version's; an env
-    of version v observes the first `observation_dim(v)`)."""
+    """Names of the observation's components, in index order (the largest version's; an
+    env of task t and version v observes the first `observation_dim(t, v)`)."""
     obs_low: list[float]
     """Lower bounds of the observation space."""
     obs_high: list[float]
@@ -485,8 +489,9 @@ class TaskBatch:
     def version(self) -> int:
         """The env version the batch was made for (0 or 1; see the env docstrings)."""
     @staticmethod
-    def observation_dim(version: int) -> int:
-        """Observation length of env version `version`."""
+    def observation_dim(task: str, version: int) -> int:
+        """Observation length of `task`'s env version `version` (an unknown task or
+        version raises ValueError)."""
     @staticmethod
     def options() -> list[dict[str, Any]]:
         """The option table: one dict per option (`name`, `kind`, `unit`, `task`, `doc`,

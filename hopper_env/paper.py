@@ -365,7 +365,7 @@ def main(argv: list[str] | None = None) -> None:
     for i, length in enumerate(args.lengths):  # planning takes about 2 s a length
         stage(f"planner range: planning {length} m ({i + 1}/{len(args.lengths)})")
         p = hopper_env.plan_hop(length)["predicted"]
-        ok = p["success"] and abs(p["hop_length"] - length) <= 0.03
+        ok = p["success"] and abs(p["hop_length"] - length) <= hopper_env.HOP_TOLERANCE
         cells.append(f"{length}: {p['hop_length']:.3f}{'' if ok else ' (FAIL)'}")
     rows.append(
         (

@@ -38,12 +38,12 @@ def _hopper_env(env: Any) -> Any:
                 "vec_normalize.get_original_obs()"
             )
         space = getattr(env, "observation_space", None)
-        version = _hopper_env(inner)._task.version
-        if isinstance(space, spaces.Box) and space != observation_space(version):
+        h = _hopper_env(inner)
+        if isinstance(space, spaces.Box) and space != observation_space(h.task, h._task.version):
             raise TypeError(
                 f"AnalyticPolicy cannot read the observations of {name} (its observation space differs)"
             )
-        return _hopper_env(inner)
+        return h
     envs = getattr(env, "envs", None)  # SB3 DummyVecEnv (of Monitor-wrapped hopper envs)
     if isinstance(envs, list) and envs:
         return _hopper_env(envs[0])
@@ -87,7 +87,7 @@ class AnalyticPolicy:
 
     def __init__(self, env: Any, *, landing_q2: float = 0.0, robust: bool = False) -> None:
         self.task, version, cfg, self.params = _task_config(env)
-        self.obs_dim = TaskBatch.observation_dim(version)
+        self.obs_dim = TaskBatch.observation_dim(self.task, version)
         if self.task not in ("balance", "hop"):
             raise TypeError(f"unknown hopper task {self.task!r}")
         self.control_period = 1.0 / float(cfg["control_rate"])

@@ -35,6 +35,7 @@ _TASKS = {
     "hopper_env/Balance-v0": ("balance", 0),
     "hopper_env/Balance-v1": ("balance", 1),
     "hopper_env/Hop-v0": ("hop", 0),
+    "hopper_env/Hop-v1": ("hop", 1),
     "balance": ("balance", 0),
     "hop": ("hop", 0),
 }
@@ -83,7 +84,7 @@ class HopperVecEnv(Snapshots, VecEnv):
         self._buf = Buffers(num_envs, self._task.obs_dim)
         self.render_mode = render_mode
         self._renderer: Renderer | None = None
-        super().__init__(num_envs, observation_space(self.version), action_space())
+        super().__init__(num_envs, observation_space(self.task, self.version), action_space())
         self._actions: np.ndarray | None = None
         self._needs_reset = True
 

@@ -13,7 +13,7 @@ import pytest
 
 import hopper_env
 from hopper_env._core import TaskBatch
-from hopper_env.envs import BalanceEnv, BalanceV1Env, HopEnv
+from hopper_env.envs import BalanceEnv, BalanceV1Env, HopEnv, HopV1Env
 from hopper_env.envs.core import OBS_HIGH, OBS_LOW, OBS_NAMES
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,10 +45,10 @@ def _rows(doc: str, header: str) -> list[list[str]]:
     return rows[1:]  # without the header row
 
 
-@pytest.mark.parametrize("cls", [BalanceEnv, BalanceV1Env, HopEnv])
+@pytest.mark.parametrize("cls", [BalanceEnv, BalanceV1Env, HopEnv, HopV1Env])
 def test_observation_table_matches_the_core_layout_and_space(cls: type) -> None:
     rows = _rows(cls.__doc__, "## Observation Space")
-    d = TaskBatch.observation_dim(cls.version)
+    d = TaskBatch.observation_dim(cls.task, cls.version)
     assert [int(r[0]) for r in rows] == list(range(d)) and d <= len(OBS_NAMES)
     assert f"`Box({d},)`" in cls.__doc__
     env = cls()

@@ -16,8 +16,13 @@ import hopper_env
 from hopper_env import AnalyticController, AnalyticPolicy
 from hopper_env.envs import BalanceEnv, HopEnv
 
-IDS = ["hopper_env/Balance-v0", "hopper_env/Balance-v1", "hopper_env/Hop-v0"]
-OBS_DIMS = {"hopper_env/Balance-v0": 12, "hopper_env/Balance-v1": 16, "hopper_env/Hop-v0": 12}
+IDS = ["hopper_env/Balance-v0", "hopper_env/Balance-v1", "hopper_env/Hop-v0", "hopper_env/Hop-v1"]
+OBS_DIMS = {
+    "hopper_env/Balance-v0": 12,
+    "hopper_env/Balance-v1": 16,
+    "hopper_env/Hop-v0": 12,
+    "hopper_env/Hop-v1": 17,
+}
 
 
 def make_vec(env_id: str, n: int, **kw):
@@ -293,12 +298,77 @@ def test_analytic_policy_acts_identically_through_balance_v0_and_v1() -> None:
 def test_versions_are_checked() -> None:
     from hopper_env._core import TaskBatch
 
-    assert (TaskBatch.observation_dim(0), TaskBatch.observation_dim(1)) == (12, 16)
+    dims = [TaskBatch.observation_dim(t, v) for t in ("balance", "hop") for v in (0, 1)]
+    assert dims == [12, 16, 12, 17]
     assert TaskBatch(2, "balance", version=1).obs_dim == 16
-    with pytest.raises(ValueError, match="hop has versions 0 to 0, got 1"):
-        TaskBatch(1, "hop", version=1)
+    assert TaskBatch(2, "hop", version=1).obs_dim == 17
+    with pytest.raises(ValueError, match="hop has versions 0 to 1, got 2"):
+        TaskBatch(1, "hop", version=2)
+    with pytest.raises(ValueError, match="balance has versions 0 to 1, got 7"):
+        TaskBatch.observation_dim("balance", 7)
+    with pytest.raises(ValueError, match="task must be"):
+        TaskBatch.observation_dim("jump", 0)
     with pytest.raises(ValueError, match="version"):
         TaskBatch(1, "balance", version=-1)
+
+
+# --- Hop-v1 ---------------------------------------------------------------------------------------
+
+
+def test_hop_v1_extends_v0_with_the_landing_errors_and_the_time() -> None:
+    """v1's first 12 components are v0's bit for bit (noise and all); 12–15 are taken from
+    the landing configuration (upright), 16 is the time since the episode began, and it
+    restarts at 0 with each episode."""
+    noisy = dict(noise_pos=0.003, noise_vel=0.03)
+    runs = {}
+    for env_id in ("hopper_env/Hop-v0", "hopper_env/Hop-v1"):
+        venv = make_vec(env_id, 3, **noisy)
+        rng = np.random.default_rng(4)
+        obs, _ = venv.reset(seed=11)
+        seq = [obs]
+        for _ in range(200):
+            obs, *_ = venv.step(rng.uniform(-0.2, 0.2, (3, 1)).astype(np.float32))
+            seq.append(obs)
+        runs[env_id] = np.array(seq)
+    v1 = runs["hopper_env/Hop-v1"]
+    np.testing.assert_array_equal(v1[..., :12], runs["hopper_env/Hop-v0"])
+    period = 1 / 250
+    np.testing.assert_allclose(v1[:, 0, 16], np.arange(201) * period, rtol=1e-6)
+    q1d = hopper_env.balanced_q1(0.0)
+    np.testing.assert_allclose(v1[0, :, 14], q1d, rtol=1e-6)
+    np.testing.assert_allclose(v1[..., 13], v1[..., 3], atol=1e-6)  # q2 − 0
+    env = gym.make("hopper_env/Hop-v1").unwrapped
+    env.reset(seed=0)
+    for _ in range(5):
+        obs, *_ = env.step(np.array([0.0], np.float32))
+    assert obs[16] == pytest.approx(5 * period)
+    obs, _ = env.reset()
+    assert obs[16] == 0.0
+
+
+def test_hop_v1_success_is_the_requested_hop() -> None:
+    """The same hop (planned for 0.5 m) asked to land at 0.5 m and at 0.6 m: v0 counts
+    both (rebalanced), v1 only the one within HOP_TOLERANCE of the request."""
+    results = {}
+    for env_id in ("hopper_env/Hop-v0", "hopper_env/Hop-v1"):
+        venv = make_vec(env_id, 2)
+        ctrl = AnalyticController(2, control_period=1 / 250, torque_limit=200.0)  # the task's
+        ctrl.set_hop(0.5)
+        obs, _ = venv.reset(seed=0, options={"target": np.array([0.5, 0.6])})
+        out: list = [None, None]
+        for _ in range(3000):
+            tau = ctrl.act(obs[:, :8].astype(np.float64), obs[:, 8] > 0.5)
+            obs, _, term, trunc, info = venv.step((tau / 200.0).reshape(2, 1).astype(np.float32))
+            for i in np.flatnonzero(term | trunc):
+                if out[i] is None:
+                    out[i] = (bool(info["success"][i]), float(info["hop_error"][i]))
+            if all(o is not None for o in out):
+                break
+        results[env_id] = out
+    (ok0, e0), (ok1, e1) = results["hopper_env/Hop-v0"]
+    assert ok0 and ok1 and e0 < 0.01 and e1 == pytest.approx(0.1, abs=0.01)
+    assert [ok for ok, _ in results["hopper_env/Hop-v1"]] == [True, False]
+    assert hopper_env.HOP_TOLERANCE == 0.03
 
 
 # --- the analytic baseline ----------------------------------------------------------------------

@@ -483,14 +483,14 @@ def test_large_batch_threads_and_divergence(
 
 STEP_BUFFERS = [  # (name, dtype, shape for N envs)
     ("actions", np.float64, lambda n: (n,)),
-    ("obs", np.float32, lambda n: (n, TaskBatch.observation_dim(0))),
+    ("obs", np.float32, lambda n: (n, TaskBatch.observation_dim("balance", 0))),
     ("reward", np.float64, lambda n: (n,)),
     ("terminated", np.bool_, lambda n: (n,)),
     ("truncated", np.bool_, lambda n: (n,)),
     ("terms", np.float64, lambda n: (n, len(TaskBatch.reward_terms))),
     ("ended", np.bool_, lambda n: (n,)),
     ("metrics", np.float64, lambda n: (n, len(TaskBatch.metric_names))),
-    ("final_obs", np.float32, lambda n: (n, TaskBatch.observation_dim(0))),
+    ("final_obs", np.float32, lambda n: (n, TaskBatch.observation_dim("balance", 0))),
     ("diverged", np.bool_, lambda n: (n,)),
 ]
 
@@ -570,7 +570,7 @@ def run_task_batch_steps(task_name: str, n: int, seed: int, steps: list, reset: 
 
 
 def reset_args(n: int) -> st.SearchStrategy[tuple]:
-    obs = st.one_of(st.none(), st.none(), fuzz_arrays((n, TaskBatch.observation_dim(0))))
+    obs = st.one_of(st.none(), st.none(), fuzz_arrays((n, TaskBatch.observation_dim("balance", 0))))
     return st.tuples(int_args(-1, n), seeds(), st.one_of(st.none(), wild_floats(), sane(0.2, 0.8)), obs)
 
 

@@ -56,7 +56,10 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "--dagger",
                 "2",
                 "--hp",
-                "dagger={steps: 60, epochs: 2, batch: 64, lr: 1.0e-3}",
+                # DART noise on the expert's actions, half the envs following it after the
+                # first iteration, fits by a number of minibatch steps.
+                "dagger={steps: 60, epochs: 2, batch: 64, lr: 1.0e-3, noise: [0.0, 0.1], mix: 0.5, "
+                "updates: 5}",
                 "--run-dir",
                 str(out),
                 *TINY,
@@ -78,14 +81,17 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "buffer_size=1000",
             ]
         ),
+        # Hop-v1's residual recipe, its two updates both in the critic warm-up.
         "residual": train.main(
             [
                 "--algo",
                 "ppo",
                 "--env",
-                "hopper_env/Hop-v0",
+                "hopper_env/Hop-v1",
                 "--residual",
                 "0.3",
+                "--critic-warmup",
+                "2",
                 "--run-dir",
                 str(out),
                 *TINY,
@@ -128,6 +134,12 @@ def test_training_runs_write_a_reproducible_run_folder(runs: dict[str, Path]) ->
     assert all(s["loss"] < 1.0 for s in stats)
     assert json.loads((runs["dagger"] / "timing.json").read_text())["dagger_time_s"] > 0
     assert yaml.safe_load((runs["residual"] / "config.yaml").read_text())["args"]["residual"] == 0.3
+    # --critic-warmup: through the warm-up (here the whole run) the actor is the zero
+    # residual it started as, its log-std at the initial value.
+    res = PPO.load(runs["residual"] / "final_model.zip")
+    assert res.observation_space.shape == (17,)
+    assert not res.policy.action_net.weight.detach().any() and not res.policy.action_net.bias.detach().any()
+    assert float(res.policy.log_std.detach()[0]) == -4.0  # log_std_init of ppo.yml's Hop-v1
     # Balance-v1: the actor is linear (no hidden layer), the critic is not; it trains at
     # 100 Hz and validates (picks its checkpoint) at the task's own 250 Hz.
     v1 = PPO.load(runs["balance_v1"] / "final_model.zip")
@@ -171,8 +183,8 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
     )
     report = (tmp_path / "report.md").read_text()
     assert "| analytic |" in text and "Balance-v0_ppo_0" in text
-    assert "Hop-v0_ppo_residual_0" in report and "### friction µ" in report
-    # The v1 agent runs in its own version, beside the analytic controller in v0.
+    assert "Hop-v1_ppo_residual_0" in report and "### friction µ" in report
+    # Each agent runs in its own version; the analytic controller in the latest.
     assert "Balance-v1_ppo_0" in report and "`hopper_env/Balance-v0`, `hopper_env/Balance-v1`" in report
     assert list(tmp_path.glob("*.png")) and list(tmp_path.glob("hop_*.gif"))
 

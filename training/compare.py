@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from hopper_env import HOP_TOLERANCE
 from hopper_env.envs.core import METRICS
 
 HOP_LENGTHS = [0.3, 0.4, 0.5, 0.6, 0.7]
@@ -73,8 +74,9 @@ class Policy:
 
     name: str
     task: str | None = None
-    #: The env version the policy acts in (its observation); None: the task's v0. Every
-    #: version runs the same episodes for the same seeds (v1 only adds observations).
+    #: The env version the policy acts in (its observation); None: the task's latest
+    #: (v1). Every version runs the same episodes for the same seeds (v1 adds
+    #: observations; Hop's success is scored as v1's for every version, `evaluate`).
     env_id: str | None = None
 
     def bind(self, venv: Any) -> Any:
@@ -151,7 +153,7 @@ class Trained(Policy):
 
 def env_of(policy: Policy, task: str) -> str:
     """The env id `policy` is evaluated in for `task`."""
-    return policy.env_id or f"hopper_env/{task.capitalize()}-v0"
+    return policy.env_id or f"hopper_env/{task.capitalize()}-v1"
 
 
 def load_policies(models: list[Path]) -> list[Policy]:
@@ -186,6 +188,10 @@ def evaluate(policy: Policy, task: str, cond: Condition, episodes: int, seed: in
                 metrics[i] = infos[i]["episode_metrics"]
     # A metric that does not apply or was not reached is absent from an episode's metrics.
     out = {k: np.array([m.get(k, math.nan) for m in metrics], dtype=float) for k in METRICS}  # type: ignore[union-attr]
+    if task == "hop":
+        # Hop-v1's success (rebalanced within HOP_TOLERANCE of the request) for every
+        # version: Hop-v0 counts a rebalanced landing wherever it is.
+        out["success"] = out["success"] * (out["hop_error"] <= HOP_TOLERANCE)
     out["target"] = np.array([np.nan if t is None else t for t in targets])
     return out
 
@@ -256,7 +262,7 @@ def hop_gif(policy: Policy, out: Path, length: float = 0.5, seed: int = 0) -> Pa
 
     from hopper_env.sb3 import HopperVecEnv
 
-    raw = HopperVecEnv("hopper_env/Hop-v0", 1)
+    raw = HopperVecEnv(env_of(policy, "hop"), 1)
     raw.render_label = policy.name  # the caption says whose hop it is
     venv = policy.bind(raw)
     venv.seed(seed)
@@ -322,7 +328,8 @@ def main(argv: list[str] | None = None) -> str:
         "",
         f"{args.episodes} seeded episodes per policy and condition (seeds {args.seed}…), "
         "the same episodes for every policy. Hop targets cycle through "
-        f"{HOP_LENGTHS} m.",
+        f"{HOP_LENGTHS} m; a hop succeeds when it lands, rebalances and is within "
+        f"{100 * HOP_TOLERANCE:g} cm of the request (Hop-v1's success, applied to every version).",
         "",
     ]
     printed = []

@@ -3,7 +3,12 @@
 The analytic controller (`hopper_env.AnalyticPolicy`) labels every state the learner
 visits; the learner's mean action is regressed onto those labels (Ross et al. 2011,
 DAgger). The first iteration rolls out the controller itself; later ones roll out
-the learner, so the data covers the states the learner's own mistakes lead to. The
+the learner, so the data covers the states the learner's own mistakes lead to.
+Optionally (`noise`) the controller's executed actions carry Gaussian noise (DART,
+Laskey et al. 2017), so that its rollouts also show how it corrects a deviation, and
+(`mix`) a share of the envs keeps rolling out the noisy controller after the first
+iteration, so that the data keeps reaching the phases the learner does not reach yet
+(a hop's flight and landing while the learner still falls in the launch). The
 value function is then fitted to the discounted returns of the learner's rollouts
 so that PPO's first updates start from a critic that matches the actor.
 
@@ -44,27 +49,40 @@ def _normalize(venv: Any, raw: np.ndarray) -> np.ndarray:
     return venv.normalize_obs(raw) if isinstance(venv, VecNormalize) else raw
 
 
-def rollout(model: Any, venv: Any, expert: AnalyticPolicy, steps: int, use_expert: bool):
-    """`steps` steps of every env; returns raw observations, expert labels, rewards,
-    dones, time-limit truncations, the success rate of ended episodes and their number."""
+def rollout(
+    model: Any,
+    venv: Any,
+    expert: AnalyticPolicy,
+    steps: int,
+    use_expert: np.ndarray,
+    noise: np.ndarray,
+    rng: np.random.Generator,
+):
+    """`steps` steps of every env, env i acting by the expert (plus Gaussian noise of
+    std `noise[i]`) where `use_expert[i]`, else by the learner; returns raw
+    observations, expert labels, rewards, dones, time-limit truncations, and the
+    success rate and number of the learner's ended episodes (all the episodes when
+    every env follows the expert)."""
     n = venv.num_envs
     obs = venv.reset()
     start = np.ones(n, bool)
+    scored = use_expert if use_expert.all() else ~use_expert
     raws, labels, rewards, dones, truncs, successes = [], [], [], [], [], []
     for _ in range(steps):
         raw = _raw_obs(venv, obs)
         label, _ = expert.predict(raw, episode_start=start)
-        if use_expert:
-            action = label
-        else:
-            action, _ = model.predict(obs, deterministic=True)
+        action = np.clip(label + noise[:, None] * rng.standard_normal(label.shape), -1.0, 1.0)
+        if not use_expert.all():
+            learner, _ = model.predict(obs, deterministic=True)
+            action = np.where(use_expert[:, None], action, learner)
         raws.append(raw.copy())
         labels.append(label.copy())
-        obs, reward, done, infos = venv.step(action)
+        obs, reward, done, infos = venv.step(action.astype(np.float32))
         rewards.append(venv.get_original_reward() if isinstance(venv, VecNormalize) else reward)
         dones.append(done.copy())
         truncs.append(np.array([info.get("TimeLimit.truncated", False) for info in infos]))
-        successes += [float(info["is_success"]) for info in infos if "is_success" in info]
+        ended = np.flatnonzero(done & scored)
+        successes += [float(infos[i]["is_success"]) for i in ended if "is_success" in infos[i]]
         start = done
     success = float(np.mean(successes)) if successes else float("nan")
     return (
@@ -79,23 +97,53 @@ def rollout(model: Any, venv: Any, expert: AnalyticPolicy, steps: int, use_exper
 
 
 def _regress(
-    params: list, predict: Any, x: Any, y: Any, epochs: int, batch: int, lr: float, seed: int, decay: bool
+    params: list,
+    predict: Any,
+    x: Any,
+    y: Any,
+    epochs: int,
+    batch: int,
+    lr: float,
+    seed: int,
+    decay: bool,
+    updates: int | None = None,
 ) -> None:
-    """Minibatch Adam on the mean squared error of `predict(x)` against `y`."""
+    """Minibatch Adam on the mean squared error of `predict(x)` against `y`: `epochs`
+    passes over the data, or (`updates`) that many minibatch steps whatever the data's
+    size (a precise fit needs a number of steps, not of passes)."""
     opt = torch.optim.Adam(params, lr=lr)
     gen = torch.Generator().manual_seed(seed)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, epochs, eta_min=lr / 50) if decay else None
+    horizon = updates if updates is not None else epochs  # what the cosine decays over
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, horizon, eta_min=lr / 50) if decay else None
+
+    def minibatch(idx: Any) -> None:
+        loss = torch.mean((predict(x[idx]) - y[idx]) ** 2)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    if updates is not None:
+        for _ in range(updates):
+            minibatch(torch.randint(0, len(x), (batch,), generator=gen))
+            if sched is not None:
+                sched.step()
+        return
     for _ in range(epochs):
         for idx in torch.randperm(len(x), generator=gen).split(batch):
-            loss = torch.mean((predict(x[idx]) - y[idx]) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+            minibatch(idx)
         if sched is not None:
             sched.step()
 
 
-def fit_actor(model: Any, obs: np.ndarray, labels: np.ndarray, epochs: int, batch: int, lr: float) -> float:
+def fit_actor(
+    model: Any,
+    obs: np.ndarray,
+    labels: np.ndarray,
+    epochs: int,
+    batch: int,
+    lr: float,
+    updates: int | None = None,
+) -> float:
     policy = model.policy
     params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
     if not policy.share_features_extractor:
@@ -107,7 +155,7 @@ def fit_actor(model: Any, obs: np.ndarray, labels: np.ndarray, epochs: int, batc
         return policy.get_distribution(o).distribution.mean
 
     # Cosine decay: the balanced state needs sub-N m accuracy near equilibrium.
-    _regress(params, mean, x, y, epochs, batch, lr, seed=0, decay=True)
+    _regress(params, mean, x, y, epochs, batch, lr, seed=0, decay=True, updates=updates)
     with torch.no_grad():
         return float(torch.mean((torch.cat([mean(c) for c in x.split(65536)]) - y) ** 2))
 
@@ -147,9 +195,20 @@ def dagger(
     epochs: int = 20,
     batch: int = 4096,
     lr: float = 1e-3,
+    noise: float | list[float] = 0.0,
+    mix: float = 0.0,
+    updates: int | None = None,
+    first_updates: int | None = None,
+    seed: int = 0,
     log: Any = print,
 ) -> list[DaggerStats]:
-    """Warm-start `model` (an SB3 PPO) on `venv` (its training env) by DAgger."""
+    """Warm-start `model` (an SB3 PPO) on `venv` (its training env) by DAgger.
+
+    `noise`: std of the Gaussian noise on the expert's executed actions (fractions of the
+    torque limit), one value or a list cycled over the envs; `mix`: share of the envs
+    that follow the noisy expert after the first iteration; `updates` /
+    `first_updates`: minibatch steps of each fit (of the first fit), instead of
+    `epochs` passes over the data."""
     # The expert reads raw observations (`rollout` keeps them), so it is built from the
     # env under the normalisation.
     expert = AnalyticPolicy(venv.venv if isinstance(venv, VecNormalize) else venv)
@@ -157,12 +216,20 @@ def dagger(
     data_labels: list[np.ndarray] = []
     stats = []
     last = None
+    n = venv.num_envs
+    sigma = np.resize(np.atleast_1d(np.asarray(noise, dtype=np.float64)), n)
+    follow = np.arange(n) >= n - round(mix * n)  # the last envs keep following the expert
+    rng = np.random.default_rng(seed)
     for it in range(iterations):
-        raw, labels, rewards, dones, truncs, success, episodes = rollout(model, venv, expert, steps, it == 0)
+        use_expert = np.ones(n, bool) if it == 0 else follow
+        raw, labels, rewards, dones, truncs, success, episodes = rollout(
+            model, venv, expert, steps, use_expert, sigma, rng
+        )
         data_obs.append(raw.reshape(-1, raw.shape[-1]))
         data_labels.append(labels.reshape(-1, labels.shape[-1]))
         all_raw = np.concatenate(data_obs)
-        loss = fit_actor(model, _normalize(venv, all_raw), np.concatenate(data_labels), epochs, batch, lr)
+        k = first_updates if it == 0 and first_updates is not None else updates
+        loss = fit_actor(model, _normalize(venv, all_raw), np.concatenate(data_labels), epochs, batch, lr, k)
         last = (raw, rewards, dones, truncs)
         stats.append(DaggerStats(it, len(all_raw), loss, success, episodes))
         log(

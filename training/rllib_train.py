@@ -32,7 +32,7 @@ import yaml
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
-        "--env", default="hopper_env/Balance-v0", help="hopper_env/Balance-v0 or hopper_env/Hop-v0"
+        "--env", default="hopper_env/Balance-v0", help="a hopper_env id (Balance-v0, -v1, Hop-v0, -v1)"
     )
     ap.add_argument("--env-runners", type=int, default=2, help="remote env runners (0: sample in the driver)")
     ap.add_argument(

@@ -35,7 +35,7 @@ class Args:
     algo: str = "ppo"
     """ppo or sac"""
     env: str = "hopper_env/Balance-v0"
-    """environment id (hopper_env/Balance-v0 or hopper_env/Hop-v0)"""
+    """environment id (hopper_env/Balance-v0, -v1 or hopper_env/Hop-v0, -v1)"""
     total_timesteps: int | None = None
     """override the YAML budget (env steps summed over the envs)"""
     seed: int = 0
@@ -44,13 +44,18 @@ class Args:
     """> 0: residual policy on top of the analytic controller, with this action scale"""
     resume: str | None = None
     """continue training the final model of this run folder (its algorithm, env,
-    residual scale, hyperparameters and VecNormalize statistics); the budget is then
-    the number of extra steps"""
+    residual scale, hyperparameters and VecNormalize statistics), or its `best/`
+    checkpoint when it has no final model (a shipped run in training/models/); the
+    budget is then the number of extra steps"""
     dagger: int = 0
     """> 0 (PPO only): warm-start the policy by this many DAgger iterations from the
     analytic controller (training.imitate) before PPO"""
     n_envs: int | None = None
     """override the YAML number of envs"""
+    critic_warmup: int = 0
+    """> 0 (PPO): the first this many PPO updates train the critic only (actor and its
+    log-std frozen), so that a good starting policy (a residual at zero, a warm start)
+    is not moved by the advantages of an untrained critic"""
     eval_freq: int = 50_000
     """evaluate every this many env steps (summed over envs)"""
     eval_episodes: int = 20
@@ -76,6 +81,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ap.add_argument("--resume", default=None, metavar="RUN_DIR")
     ap.add_argument("--dagger", type=int, default=d.dagger)
     ap.add_argument("--n-envs", type=int, default=None)
+    ap.add_argument("--critic-warmup", type=int, default=d.critic_warmup)
     ap.add_argument("--eval-freq", type=int, default=d.eval_freq)
     ap.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
     ap.add_argument("--checkpoint-freq", type=int, default=d.checkpoint_freq)
@@ -106,6 +112,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         a.resume,
         a.dagger,
         a.n_envs,
+        a.critic_warmup,
         a.eval_freq,
         a.eval_episodes,
         a.checkpoint_freq,
@@ -139,6 +146,16 @@ def resolve_config(args: Args) -> dict[str, Any]:
     if args.n_envs is not None:
         cfg["n_envs"] = args.n_envs
     return cfg
+
+
+def resume_files(run: Path) -> tuple[Path, Path]:
+    """The model and VecNormalize statistics a resumed run continues: the run's final
+    model, else its kept `best/` checkpoint (all a shipped run has)."""
+    folder = run if (run / "final_model.zip").exists() else run / "best"
+    if not (folder / "model.zip").exists() and folder == run / "best":
+        raise SystemExit(f"--resume {run}: neither final_model.zip nor best/model.zip")
+    model = folder / ("final_model.zip" if folder == run else "model.zip")
+    return model, folder / "vecnormalize.pkl"
 
 
 def make_success_eval(base: type, eval_env: Any, seed: int, best_dir: Path, **kwargs: Any) -> Any:
@@ -179,6 +196,39 @@ def make_success_eval(base: type, eval_env: Any, seed: int, best_dir: Path, **kw
     return _SuccessEval()
 
 
+def make_critic_warmup(base: type, updates: int) -> Any:
+    """A callback that freezes the actor (its network, action head and log-std) for the
+    first `updates` PPO updates: Adam skips parameters without gradients, so only the
+    critic learns until then."""
+
+    class _CriticWarmup(base):  # type: ignore[misc, valid-type]
+        def _actor_params(self) -> list:
+            p = self.model.policy
+            params = [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters(), p.log_std]
+            if not p.share_features_extractor:
+                params += list(p.pi_features_extractor.parameters())
+            return params
+
+        def _set(self, trainable: bool) -> None:
+            for q in self._actor_params():
+                q.requires_grad_(trainable)
+                q.grad = None
+
+        def _on_training_start(self) -> None:
+            self.rollouts = 0
+            self._set(False)
+
+        def _on_rollout_end(self) -> None:  # before the update that follows this rollout
+            self.rollouts += 1
+            if self.rollouts == updates + 1:
+                self._set(True)
+
+        def _on_step(self) -> bool:
+            return True
+
+    return _CriticWarmup()
+
+
 class TimingCallback:
     """Splits the learner's wall time into environment stepping and everything else."""
 
@@ -207,7 +257,7 @@ def main(argv: list[str] | None = None) -> Path:
 
     import torch
     from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import hopper_env  # noqa: F401
@@ -239,7 +289,7 @@ def main(argv: list[str] | None = None) -> Path:
     eval_env = make_env(min(args.eval_episodes, 64), args.seed + 10_000, eval_kwargs)
     if cfg.get("normalize"):
         if args.resume:
-            venv = VecNormalize.load(str(Path(args.resume) / "vecnormalize.pkl"), venv)
+            venv = VecNormalize.load(str(resume_files(Path(args.resume))[1]), venv)
         else:
             venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99))
         # EvalCallback copies the training statistics into it before each evaluation
@@ -254,13 +304,14 @@ def main(argv: list[str] | None = None) -> Path:
         not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs", "eval_env_kwargs", "dagger")
     }
     if isinstance(algo_kwargs.get("policy_kwargs"), str):
-        algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict})
+        # e.g. "dict(net_arch=[256, 256], activation_fn=nn.SiLU)"
+        algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict, "nn": torch.nn})
     Algo = {"ppo": PPO, "sac": SAC}[args.algo]
     if args.resume:
         if args.dagger:
             raise SystemExit("--resume continues a trained model: it cannot be combined with --dagger")
         model = Algo.load(
-            Path(args.resume) / "final_model.zip", env=venv, device="cpu", tensorboard_log=str(run / "tb")
+            resume_files(Path(args.resume))[0], env=venv, device="cpu", tensorboard_log=str(run / "tb")
         )
         model.set_random_seed(args.seed)
     else:
@@ -288,7 +339,7 @@ def main(argv: list[str] | None = None) -> Path:
         from .imitate import dagger
 
         t = time.perf_counter()
-        stats = dagger(model, venv, iterations=args.dagger, **cfg.get("dagger", {}))
+        stats = dagger(model, venv, iterations=args.dagger, seed=args.seed, **cfg.get("dagger", {}))
         dagger_time = time.perf_counter() - t
         (run / "dagger.json").write_text(json.dumps([asdict(s) for s in stats], indent=2))
         timing.env_time, timing.steps = 0.0, 0
@@ -313,6 +364,10 @@ def main(argv: list[str] | None = None) -> Path:
             save_vecnormalize=True,
         ),
     ]
+    if args.critic_warmup > 0:
+        if args.algo != "ppo":
+            raise SystemExit("--critic-warmup freezes PPO's actor: use --algo ppo")
+        callbacks.append(make_critic_warmup(BaseCallback, args.critic_warmup))
     start = time.perf_counter()
     model.learn(
         total_timesteps=int(cfg["total_timesteps"]),

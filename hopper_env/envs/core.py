@@ -19,8 +19,9 @@ METRICS: list[str] = list(TaskBatch.metric_names)
 BOOL_METRICS = {"recovered", "fell", "diverged", "success"}
 
 # The observation layout and bounds are the core's (`task::observation`), never re-typed.
-# Version 0 of the envs observes the first OBS_DIM components; version 1 all of them.
-OBS_DIM: int = TaskBatch.observation_dim(0)
+# Version 0 of the envs observes the first OBS_DIM components; later versions more of
+# them (`observation_space`).
+OBS_DIM: int = TaskBatch.observation_dim("balance", 0)
 OBS_NAMES: list[str] = list(TaskBatch.obs_names)
 OBS_INDEX: dict[str, int] = {name: i for i, name in enumerate(OBS_NAMES)}
 OBS_LOW = np.array(TaskBatch.obs_low, dtype=np.float32)
@@ -52,9 +53,10 @@ def arguments_table() -> str:
     return "\n".join("    " + r for r in rows)
 
 
-def observation_space(version: int = 0) -> spaces.Box:
-    """The observation space of env version `version`."""
-    d = TaskBatch.observation_dim(version)
+def observation_space(task: str, version: int = 0) -> spaces.Box:
+    """The observation space of `task`'s env version `version`: the first components of
+    the core's layout."""
+    d = TaskBatch.observation_dim(task, version)
     return spaces.Box(OBS_LOW[:d], OBS_HIGH[:d], shape=(d,), dtype=np.float32)
 
 

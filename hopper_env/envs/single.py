@@ -1,4 +1,4 @@
-"""The single environments, `hopper_env/Balance-v0`, `hopper_env/Balance-v1` and `hopper_env/Hop-v0`."""
+"""The single environments: `hopper_env/Balance-v0`, `-v1` and `hopper_env/Hop-v0`, `-v1`."""
 
 from __future__ import annotations
 
@@ -125,7 +125,7 @@ class HopperEnv(Snapshots, gym.Env[np.ndarray, np.ndarray]):
         self._buf = Buffers(1, self._task.obs_dim)
         self.render_mode = render_mode
         self._renderer: Renderer | None = None
-        self.observation_space = observation_space(self.version)
+        self.observation_space = observation_space(self.task, self.version)
         self.action_space = action_space()
         self._needs_reset = True
         self._seeded = False
@@ -283,19 +283,19 @@ _V1_HISTORY = """    * v1: the observation gains the goal-relative components 12
 """
 
 
-def _v1_doc(doc: str) -> str:
-    """Balance-v0's docstring turned into v1's: id, observation size and table, history."""
+def _v1_doc(doc: str, env_id: str, rows: str, dim: int, history: str) -> str:
+    """A v0 docstring turned into v1's: id, observation size and table, history."""
     last_row = "    | 11 | target:"
     i = doc.index("\n", doc.index(last_row)) + 1
-    doc = doc[:i] + _V1_ROWS + doc[i:]
-    doc = doc.replace("`hopper_env/Balance-v0`", "`hopper_env/Balance-v1`", 1).replace(
-        "`Box(12,)`", "`Box(16,)`", 1
+    doc = doc[:i] + rows + doc[i:]
+    doc = doc.replace(f"`hopper_env/{env_id}-v0`", f"`hopper_env/{env_id}-v1`", 1).replace(
+        "`Box(12,)`", f"`Box({dim},)`", 1
     )
-    return doc.rstrip() + "\n" + _V1_HISTORY + "    "
+    return doc.rstrip() + "\n" + history + "    "
 
 
 class BalanceV1Env(BalanceEnv):
-    __doc__ = _v1_doc(BalanceEnv.__doc__ or "")
+    __doc__ = _v1_doc(BalanceEnv.__doc__ or "", "Balance", _V1_ROWS, 16, _V1_HISTORY)
     version = 1
 
 
@@ -359,3 +359,26 @@ class HopEnv(HopperEnv):
     """
     )
     task = "hop"
+
+
+_HOP_V1_ROWS = """    | 12 | q1 − q1d, lower-link angle from the landing configuration (upright) | −2π | 2π | rad |
+    | 13 | q2 − q2d, knee angle from the landing configuration | −2π | 2π | rad |
+    | 14 | q1d, the landing configuration's lower-link angle (X = 0, eq 8) | −π | π | rad |
+    | 15 | Ẋ, rate of the CoM offset from the foot (eq 13's feedback term) | −30 | 30 | m/s |
+    | 16 | time since the episode began | 0 | 1000 | s |
+"""
+
+_HOP_V1_HISTORY = """    * v1: the observation gains the landing configuration's goal-relative components
+      12–15 (as Balance-v1's) and the time since the episode began (16; `Box(17,)`;
+      0–11 unchanged): a hop is a timed motion, and the analytic controller's launch
+      tracks a reference indexed by time (eq 18), so without the time its action was not
+      a function of the observation and imitating it failed (DAgger on v0: every
+      episode fell). Success is now the hop the task asks for: rebalanced within 3 cm
+      (`hopper_env.HOP_TOLERANCE`) of the requested length; v0 counted any rebalanced
+      landing, wherever it was. Rewards and termination are v0's.
+"""
+
+
+class HopV1Env(HopEnv):
+    __doc__ = _v1_doc(HopEnv.__doc__ or "", "Hop", _HOP_V1_ROWS, 17, _HOP_V1_HISTORY)
+    version = 1

@@ -32,7 +32,7 @@ from hopper_env.envs.core import (
     reject_masked,
 )
 from hopper_env.envs.render import Renderer
-from hopper_env.envs.single import BalanceEnv, BalanceV1Env, HopEnv
+from hopper_env.envs.single import BalanceEnv, BalanceV1Env, HopEnv, HopV1Env
 
 
 class HopperVectorEnv(Snapshots, VectorEnv):
@@ -113,7 +113,7 @@ class HopperVectorEnv(Snapshots, VectorEnv):
         # Gymnasium's own vector envs have the attribute as well as the metadata key.
         self.autoreset_mode = mode
         self.render_mode = render_mode
-        self.single_observation_space = observation_space(self.version)
+        self.single_observation_space = observation_space(self.task, self.version)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -255,3 +255,8 @@ class BalanceV1VectorEnv(BalanceVectorEnv):
 class HopVectorEnv(HopperVectorEnv):
     __doc__ = (HopperVectorEnv.__doc__ or "") + "\n    Task: " + (HopEnv.__doc__ or "").split("\n")[0]
     task = "hop"
+
+
+class HopV1VectorEnv(HopVectorEnv):
+    __doc__ = (HopperVectorEnv.__doc__ or "") + "\n    Task: " + (HopV1Env.__doc__ or "").split("\n")[0]
+    version = 1

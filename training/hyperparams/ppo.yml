@@ -43,3 +43,16 @@ hopper_env/Balance-v1:
   policy_kwargs: "dict(net_arch=dict(pi=[], vf=[128, 128]), log_std_init=-1.5)"
   env_kwargs: {control_rate: 100}
   eval_env_kwargs: {}  # validation at the task's own 250 Hz
+
+# Hop-v1 (`make train-hop-dagger-v1`): DAgger from the analytic controller with the time
+# observation, DART noise on the expert's actions and half the envs following it, fits
+# by a fixed number of minibatch steps (a precise fit needs steps, not passes); then
+# PPO. README, "Training": the student did not land a hop (not shipped).
+hopper_env/Hop-v1:
+  # 400 envs: each DAgger iteration labels 800 k states (the 0.7 m hop first landed
+  # with 10x the data of a 40-env rollout).
+  n_envs: 400
+  total_timesteps: 1000000
+  learning_rate: 1.0e-5
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256, 256], vf=[256, 256]), activation_fn=nn.SiLU, log_std_init=-4.0)"
+  dagger: {steps: 2000, batch: 1024, lr: 1.0e-3, epochs: 1, noise: [0.0, 0.03, 0.06, 0.1], mix: 0.5, first_updates: 30000, updates: 10000}

@@ -15,8 +15,8 @@ use serde::{Deserialize, Serialize};
 pub const MIN_FLIGHT: Real = 0.05;
 
 /// A hop succeeds when it lands, rebalances and settles within this of the requested
-/// length \[m\] (the robust controller's study and planner; the Hop task's success is
-/// landing and rebalancing, its error is reported beside it).
+/// length \[m\]: Hop-v1's success, the robust controller's study and planner (Hop-v0's
+/// success is landing and rebalancing, its error reported beside it).
 pub const HOP_TOLERANCE: Real = 0.03;
 
 /// Any point other than the foot is below the ground: the knee or the head.

@@ -208,9 +208,10 @@ fn hop_success_after_a_flight_ends_the_episode_with_the_scaled_bonus() {
 #[test]
 fn versions_set_the_observation_size_and_reset_checks_it() {
     use hopper_core::task::{observation, TaskKind};
-    assert!(TaskConfig::for_version(TaskKind::Hop, 1).is_err());
+    assert!(TaskConfig::for_version(TaskKind::Hop, 2).is_err());
+    assert_eq!(TaskConfig::for_version(TaskKind::Hop, 1).unwrap().obs_dim(), observation::DIM);
     let cfg = TaskConfig::for_version(TaskKind::Balance, 1).unwrap();
-    assert_eq!(cfg.obs_dim(), observation::DIM);
+    assert_eq!(cfg.obs_dim(), observation::DIM_V1);
     let mut b = EnvBatch::new(1, cfg, 1).unwrap();
     let mut short = vec![0.0f32; observation::DIM_V0];
     assert!(b.reset(0, Some(1), None, None, &mut short).is_err(), "a v0-sized row for a v1 batch");

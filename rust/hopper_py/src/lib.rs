@@ -30,6 +30,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("STATE_BOUNDS", state::BOUNDS.to_vec())?;
     m.add("DEFAULT_DT", SimConfig::DEFAULT_DT)?;
     m.add("DEFAULT_MAX_PENETRATION", SimConfig::DEFAULT_MAX_PENETRATION)?;
+    m.add("HOP_TOLERANCE", hopper_core::measure::HOP_TOLERANCE)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

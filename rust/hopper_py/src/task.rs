@@ -54,6 +54,12 @@ fn config_from(kind: TaskKind, version: u32, options: Option<&Bound<'_, PyDict>>
     Ok(c)
 }
 
+/// A task name from Python: `"balance"` or `"hop"`.
+fn task_arg(task: &str) -> PyResult<TaskKind> {
+    TaskKind::from_name(task)
+        .ok_or_else(|| PyValueError::new_err(format!("task must be 'balance' or 'hop', got {task:?}")))
+}
+
 /// An env version from Python: a non-negative int that fits `u32`.
 fn version_arg(version: Int) -> PyResult<u32> {
     Ok(version.usize("version", 0, u32::MAX as usize)? as u32)
@@ -142,9 +148,7 @@ impl PyTaskBatch {
         num_threads: Int,
         version: Int,
     ) -> PyResult<Self> {
-        let Some(kind) = TaskKind::from_name(task) else {
-            return Err(PyValueError::new_err(format!("task must be 'balance' or 'hop', got {task:?}")));
-        };
+        let kind = task_arg(task)?;
         let n = num_envs.usize("num_envs", 1, MAX_BATCH)?;
         let num_threads = num_threads.usize("num_threads", 0, MAX_THREADS)?;
         let cfg = config_from(kind, version_arg(version)?, options)?;
@@ -165,10 +169,12 @@ impl PyTaskBatch {
         self.batch.config().version
     }
 
-    /// Observation length of env version `version`.
+    /// Observation length of `task`'s env version `version` (an unknown task or
+    /// version raises ValueError).
     #[staticmethod]
-    fn observation_dim(version: Int) -> PyResult<usize> {
-        Ok(observation::dim(version_arg(version)?))
+    fn observation_dim(task: &str, version: Int) -> PyResult<usize> {
+        let cfg = TaskConfig::for_version(task_arg(task)?, version_arg(version)?).map_err(to_py_err)?;
+        Ok(cfg.obs_dim())
     }
 
     #[classattr]

@@ -46,7 +46,9 @@ pub struct TaskConfig {
     /// Which task.
     pub kind: TaskKind,
     /// The env version (`-v0`, `-v1`): what the observation contains
-    /// ([`observation::dim`](super::observation::dim)). Set from the env id, not an option.
+    /// ([`observation::dim`](super::observation::dim)) and, for Hop, what counts as
+    /// success ([`Episode::success`](super::episode::Episode::success)). Set from the
+    /// env id, not an option.
     pub version: u32,
     /// Nominal model parameters (what observations and controllers use).
     pub params: Params,
@@ -159,12 +161,9 @@ impl TaskConfig {
         }
     }
 
-    /// The defaults of `kind` at env version `version` (Balance: 0 or 1; Hop: 0).
+    /// The defaults of `kind` at env version `version` (0 or 1).
     pub fn for_version(kind: TaskKind, version: u32) -> Result<TaskConfig> {
-        let latest = match kind {
-            TaskKind::Balance => 1,
-            TaskKind::Hop => 0,
-        };
+        let latest = 1;
         if version > latest {
             return Err(Error::InvalidConfig {
                 name: "version",
@@ -176,7 +175,7 @@ impl TaskConfig {
 
     /// Length of this task's observation vector.
     pub fn obs_dim(&self) -> usize {
-        super::observation::dim(self.version)
+        super::observation::dim(self.kind, self.version)
     }
 
     /// Physics steps per control period.

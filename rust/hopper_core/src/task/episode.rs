@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::controller::balance::{balance_error, balanced_q1};
 use crate::error::{Error, Result};
 use crate::math::Real;
-use crate::measure::{fallen, HopTracker};
+use crate::measure::{fallen, HopTracker, HOP_TOLERANCE};
 use crate::params::Model;
 use crate::state::{self, State};
 use crate::system::{SimConfig, System};
@@ -47,13 +47,18 @@ pub struct Episode {
     pub diverged: bool,
     /// Time of the next push \[s\].
     pub next_push: Real,
+    /// Hop: |hop length − LH| when it rebalanced \[m\].
+    pub landed_error: Option<Real>,
 }
 
 impl Episode {
-    /// Whether the episode counts as a success so far.
-    pub fn success(&self, kind: TaskKind) -> bool {
-        match kind {
-            TaskKind::Hop => self.hop.rebalanced.is_some(),
+    /// Whether the episode counts as a success so far. Hop-v0: rebalanced after a
+    /// flight, wherever it landed; Hop-v1: rebalanced within [`HOP_TOLERANCE`] of the
+    /// requested length (the hop the task asks for).
+    pub fn success(&self, cfg: &TaskConfig) -> bool {
+        match cfg.kind {
+            TaskKind::Hop if cfg.version == 0 => self.hop.rebalanced.is_some(),
+            TaskKind::Hop => self.landed_error.is_some_and(|e| e <= HOP_TOLERANCE),
             TaskKind::Balance => self.recovered_at.is_some() && !self.fell && !self.diverged,
         }
     }
@@ -180,6 +185,7 @@ impl Env {
             x_start: self.ep.x_start,
             target: self.ep.target,
             q_target: self.ep.q_target,
+            time: self.ep.steps as Real * cfg.control_period,
         };
         observation::encode(&self.nominal, &self.sys, goal, noise, &mut self.rng, &mut obs[..cfg.obs_dim()]);
     }
@@ -230,7 +236,9 @@ impl Env {
                 }
                 if termination.is_none() && ep.hop.check_rebalanced(t, err, in_contact, cfg.balanced_tol) {
                     termination = Some(Termination::Rebalanced);
-                    terminal += hop_success_bonus(cfg, (s[state::X] - ep.x_start - ep.target).abs());
+                    let e = (s[state::X] - ep.x_start - ep.target).abs();
+                    ep.landed_error = Some(e);
+                    terminal += hop_success_bonus(cfg, e);
                 }
             }
         }

@@ -2,7 +2,7 @@
 
 use crate::math::Real;
 
-use super::config::TaskKind;
+use super::config::{TaskConfig, TaskKind};
 use super::episode::Episode;
 
 /// Number of episode metrics.
@@ -27,8 +27,9 @@ pub const NAMES: [&str; N_METRICS] = [
     "episode_length",
 ];
 
-/// Writes the metrics of episode `ep` whose foot ended at `x_end`.
-pub fn write(kind: TaskKind, ep: &Episode, x_end: Real, out: &mut [f64]) {
+/// Writes the metrics of episode `ep` of task `cfg` whose foot ended at `x_end`.
+pub fn write(cfg: &TaskConfig, ep: &Episode, x_end: Real, out: &mut [f64]) {
+    let kind = cfg.kind;
     let nan = Real::NAN;
     let b = |v: bool| if v { 1.0 } else { 0.0 };
     let hop = kind == TaskKind::Hop;
@@ -48,7 +49,7 @@ pub fn write(kind: TaskKind, ep: &Episode, x_end: Real, out: &mut [f64]) {
         if hop { h.time_to_rebalance().unwrap_or(nan) } else { nan },
         b(ep.fell),
         b(ep.diverged),
-        b(ep.success(kind)),
+        b(ep.success(cfg)),
         ep.ret,
         ep.steps as Real,
     ];

@@ -420,7 +420,7 @@ fn step_env(cfg: &TaskConfig, env: &mut Env, action: Real, mode: Autoreset, out:
     *out.truncated = step.truncated;
     if step.termination.is_some() || step.truncated {
         *out.ended = true;
-        metrics::write(cfg.kind, &env.ep, env.sys.state()[crate::state::X], out.metrics);
+        metrics::write(cfg, &env.ep, env.sys.state()[crate::state::X], out.metrics);
         env.done = true;
         match mode {
             Autoreset::NextStep => env.observe(cfg, out.obs),

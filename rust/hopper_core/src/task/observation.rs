@@ -2,7 +2,9 @@
 //! no layout is typed twice), and its encoding from a state. Version 0 of the tasks
 //! observes the first [`DIM_V0`] components; version 1 adds the goal-relative ones
 //! (errors from the balanced configuration and Ẋ), with which the balance law of eq
-//! (13) is a linear function of the observation.
+//! (13) is a linear function of the observation; Hop-v1 also observes the time since
+//! the episode began ([`TIME`]), the index of the launch reference the analytic
+//! controller tracks.
 
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -12,6 +14,8 @@ use crate::math::Real;
 use crate::params::Model;
 use crate::state;
 use crate::system::System;
+
+use super::config::TaskKind;
 
 // The first eight components are the state's (x … q̇2), x taken relative to the foot's
 // position at reset; see `crate::state` for each one's meaning and unit.
@@ -33,29 +37,34 @@ pub const Q2_ERROR: usize = 13;
 pub const Q1_TARGET: usize = 14;
 /// v1: Ẋ, rate of the CoM offset from the foot [m/s] (eq 13's feedback term).
 pub const COM_OFFSET_RATE: usize = 15;
+/// Hop-v1: time since the episode began \[s\]. A hop is a timed motion (the launch
+/// tracks a reference indexed by time, eq 18), which the state alone does not tell.
+pub const TIME: usize = 16;
 
-/// Size of the full observation (the latest version's).
-pub const DIM: usize = 16;
+/// Size of the full observation (the largest version's).
+pub const DIM: usize = 17;
 /// Size of version 0's observation: the first components.
 pub const DIM_V0: usize = 12;
+/// Size of Balance-v1's observation: v0's and the goal-relative components.
+pub const DIM_V1: usize = 16;
 
-/// Observation size of env version `version`.
-pub fn dim(version: u32) -> usize {
-    if version == 0 {
-        DIM_V0
-    } else {
-        DIM
+/// Observation size of `kind`'s env version `version`: the first components of [`NAMES`].
+pub fn dim(kind: TaskKind, version: u32) -> usize {
+    match (kind, version) {
+        (_, 0) => DIM_V0,
+        (TaskKind::Balance, _) => DIM_V1,
+        (TaskKind::Hop, _) => DIM,
     }
 }
 
 /// Names of the components, in index order.
 pub const NAMES: [&str; DIM] = [
     "x", "y", "q1", "q2", "xdot", "ydot", "q1dot", "q2dot", "contact", "X", "L", "target", "q1_error",
-    "q2_error", "q1d", "Xdot",
+    "q2_error", "q1d", "Xdot", "time",
 ];
 
 /// Upper bounds of the observation space (the lower bounds are their negatives, but 0
-/// for the contact switch).
+/// for the contact switch and the time).
 pub const HIGH: [f32; DIM] = [
     5.0,
     3.0,
@@ -73,6 +82,8 @@ pub const HIGH: [f32; DIM] = [
     2.0 * std::f32::consts::PI,
     std::f32::consts::PI,
     30.0,
+    // Past this a Hop episode has long been truncated (12 s by default).
+    1000.0,
 ];
 
 /// Lower bounds of the observation space.
@@ -84,6 +95,7 @@ pub const LOW: [f32; DIM] = {
         i += 1;
     }
     low[CONTACT] = 0.0;
+    low[TIME] = 0.0;
     low
 };
 
@@ -105,6 +117,8 @@ pub struct Goal {
     pub target: Real,
     /// The balanced configuration `(q1d, q2d)` the errors are taken from.
     pub q_target: (Real, Real),
+    /// Time since the episode began (index [`TIME`]) \[s\].
+    pub time: Real,
 }
 
 /// Writes the observation of `sys` into `obs` (the first `obs.len()` components of
@@ -151,6 +165,7 @@ pub fn encode(
         full[Q1_TARGET] = q1d as f32;
         full[COM_OFFSET_RATE] = com_offset_rate(nominal, &o)[0] as f32;
     }
+    full[TIME] = goal.time as f32;
     // Inside the declared space always: a hopper that is falling or spinning in
     // flight can exceed the bounds (|L| up to 170 in random play); saturating there
     // keeps the observation a member of the space, and such states end episodes.
@@ -174,7 +189,7 @@ mod tests {
         sys.set_state(&s, 0).unwrap();
         let mut obs = [0.0f32; DIM];
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let goal = Goal { x_start: 0.1, target: 0.5, q_target: (1.5, 0.2) };
+        let goal = Goal { x_start: 0.1, target: 0.5, q_target: (1.5, 0.2), time: 0.25 };
         let quiet = SensorNoise { pos: 0.0, vel: 0.0 };
         encode(&m, &sys, goal, quiet, &mut rng, &mut obs);
         assert!((obs[X] - 0.2).abs() < 1e-7);
@@ -185,12 +200,15 @@ mod tests {
         assert_eq!(obs[Q2_ERROR], (0.1 - 0.2) as f32);
         assert_eq!(obs[Q1_TARGET], 1.5);
         assert_eq!(obs[COM_OFFSET_RATE], com_offset_rate(&m, &s)[0] as f32);
-        assert_eq!(LOW[CONTACT], 0.0);
+        assert_eq!(obs[TIME], 0.25);
+        assert_eq!((LOW[CONTACT], LOW[TIME]), (0.0, 0.0));
         assert_eq!(LOW[X], -HIGH[X]);
         // Version 0 is the first DIM_V0 components of the same observation.
         let mut v0 = [0.0f32; DIM_V0];
         encode(&m, &sys, goal, quiet, &mut ChaCha8Rng::seed_from_u64(0), &mut v0);
         assert_eq!(v0[..], obs[..DIM_V0]);
-        assert_eq!((dim(0), dim(1)), (DIM_V0, DIM));
+        let dims = [(TaskKind::Balance, 0), (TaskKind::Hop, 0), (TaskKind::Balance, 1), (TaskKind::Hop, 1)]
+            .map(|(k, v)| dim(k, v));
+        assert_eq!(dims, [DIM_V0, DIM_V0, DIM_V1, DIM]);
     }
 }
