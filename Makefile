@@ -17,7 +17,7 @@ REQUIREMENTS = $(PY) tools/requirements.py
 .DEFAULT_GOAL := help
 
 help: ## list the targets
-	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  %-12s %s\n", $$1, $$2}'
+	@grep -hE '^[a-z0-9-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  %-12s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml tools/requirements.py
 	$(PYTHON) -m venv $(VENV)
@@ -51,7 +51,7 @@ train-balance-v1: build ## train the pure-RL Balance-v1 agent, SEED=0|1|2 (PPO, 
 # The shipped pure-RL Balance-v1 agent (seed 2) fine-tuned under the comparison's kinds of
 # perturbation, drawn per episode; trained at its recipe's 100 Hz, validated at 250 Hz.
 ROBUST_BALANCE := {mu: [0.2, 0.8], mass_scale: 0.05, noise_pos: 0.002, noise_vel: 0.02, push_rate: 0.25}
-train-balance-robust: build ## Balance-v1 experiment: the pure-RL agent fine-tuned under randomised friction, masses, noise and pushes (about 6 min)
+train-balance-robust: build ## Balance-v1 experiment: the pure-RL agent fine-tuned under randomised friction, masses, noise and pushes (about 5 min; not shipped)
 	$(PY) -m training.train --resume training/models/Balance-v1_ppo_2 --seed $(SEED) --total-timesteps 4000000 \
 		--eval-freq 500000 $(EVAL) --run-name Balance-v1_ppo_robust_$(SEED) \
 		--hp 'env_kwargs={control_rate: 100, $(patsubst {%,%,$(ROBUST_BALANCE))' --hp 'eval_env_kwargs=$(ROBUST_BALANCE)'
@@ -68,10 +68,10 @@ train-hop-residual: build ## train the shipped residual Hop agent, under randomi
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v0 --residual 0.1 --total-timesteps 1500000 \
 		--eval-freq 250000 $(EVAL) $(RESIDUAL_HP) --hp 'env_kwargs={mu: [0.3, 0.8], mass_scale: 0.2}'
 
-train-hop-dagger-v1: build ## Hop-v1 experiment: DAgger (time observation, DART noise) then PPO (about 25 min; not shipped, README "Training")
+train-hop-dagger-v1: build ## Hop-v1 experiment: DAgger (time observation, DART noise; about 14 min) then 1 M PPO steps (not shipped, README "Training")
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --dagger 4 --eval-freq 250000 $(EVAL)
 
-train-hop-residual-v1: build ## Hop-v1 experiment: residual with a critic warm-up, randomised µ and masses (about 6 min; not shipped)
+train-hop-residual-v1: build ## Hop-v1 experiment: residual with a critic warm-up, randomised µ and masses (0.75 M of its 3 M steps took about 4 min; not shipped)
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --residual 0.1 --critic-warmup 30 --n-envs 64 \
 		--total-timesteps 3000000 --eval-freq 250000 $(EVAL) $(RESIDUAL_HP) --hp 'env_kwargs={mu: [0.2, 0.8], mass_scale: 0.2}'
 

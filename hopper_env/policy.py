@@ -67,8 +67,8 @@ class AnalyticPolicy:
 
     ``predict(observation, state=None, episode_start=None, deterministic=True)``
     returns ``(actions, state)`` for one observation of the env's shape (``(12,)`` for
-    the v0 envs, ``(16,)`` for Balance-v1; action ``(1,)``) or a batch ``(N, 12)`` /
-    ``(N, 16)`` (actions ``(N, 1)``), exactly as a trained SB3 model does, so evaluation
+    the v0 envs, ``(16,)`` for Balance-v1, ``(17,)`` for Hop-v1; action ``(1,)``) or a
+    batch ``(N, d)`` (actions ``(N, 1)``), exactly as a trained SB3 model does, so evaluation
     code treats both alike. It reads the observation the environment gives (noise and
     all): joint state and contact (indices 0–8) and the target (11), which every
     version has. Its phase per env (balance / launch / flight / landing) restarts

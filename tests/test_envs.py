@@ -246,22 +246,29 @@ def test_each_termination_condition_fires() -> None:
 # --- Balance-v1 -----------------------------------------------------------------------------------
 
 
+def noisy_observations(env_id: str, steps: int, options: dict) -> np.ndarray:
+    """Observations (steps + 1, 3 envs, d) of 3 envs under seeded small random actions:
+    the same episodes and noise draws for every version of a task."""
+    venv = make_vec(env_id, 3, **options)
+    rng = np.random.default_rng(4)
+    obs, _ = venv.reset(seed=11)
+    seq = [obs]
+    for _ in range(steps):
+        obs, *_ = venv.step(rng.uniform(-0.2, 0.2, (3, 1)).astype(np.float32))
+        seq.append(obs)
+    return np.array(seq)
+
+
 def test_balance_v1_extends_v0_and_its_goal_components_are_exact() -> None:
     """v1's first 12 components are v0's, bit for bit, noise and all (the noise draws do
     not depend on the version); 12–15 are q1 − q1d, q2 − q2d, q1d and Ẋ of the true state
     when there is no noise."""
     noisy = dict(noise_pos=0.003, noise_vel=0.03, push_rate=1.0)
-    runs = {}
-    for env_id in ("hopper_env/Balance-v0", "hopper_env/Balance-v1"):
-        venv = make_vec(env_id, 3, **noisy)
-        rng = np.random.default_rng(4)
-        obs, _ = venv.reset(seed=11)
-        seq = [obs]
-        for _ in range(300):
-            obs, *_ = venv.step(rng.uniform(-0.2, 0.2, (3, 1)).astype(np.float32))
-            seq.append(obs)
-        runs[env_id] = np.array(seq)
-    np.testing.assert_array_equal(runs["hopper_env/Balance-v1"][..., :12], runs["hopper_env/Balance-v0"])
+    v0, v1 = (
+        noisy_observations(env_id, 300, noisy)
+        for env_id in ("hopper_env/Balance-v0", "hopper_env/Balance-v1")
+    )
+    np.testing.assert_array_equal(v1[..., :12], v0)
 
     env = gym.make("hopper_env/Balance-v1").unwrapped
     obs, _ = env.reset(seed=3)
@@ -320,18 +327,8 @@ def test_hop_v1_extends_v0_with_the_landing_errors_and_the_time() -> None:
     the landing configuration (upright), 16 is the time since the episode began, and it
     restarts at 0 with each episode."""
     noisy = dict(noise_pos=0.003, noise_vel=0.03)
-    runs = {}
-    for env_id in ("hopper_env/Hop-v0", "hopper_env/Hop-v1"):
-        venv = make_vec(env_id, 3, **noisy)
-        rng = np.random.default_rng(4)
-        obs, _ = venv.reset(seed=11)
-        seq = [obs]
-        for _ in range(200):
-            obs, *_ = venv.step(rng.uniform(-0.2, 0.2, (3, 1)).astype(np.float32))
-            seq.append(obs)
-        runs[env_id] = np.array(seq)
-    v1 = runs["hopper_env/Hop-v1"]
-    np.testing.assert_array_equal(v1[..., :12], runs["hopper_env/Hop-v0"])
+    v0, v1 = (noisy_observations(env_id, 200, noisy) for env_id in ("hopper_env/Hop-v0", "hopper_env/Hop-v1"))
+    np.testing.assert_array_equal(v1[..., :12], v0)
     period = 1 / 250
     np.testing.assert_allclose(v1[:, 0, 16], np.arange(201) * period, rtol=1e-6)
     q1d = hopper_env.balanced_q1(0.0)

@@ -47,7 +47,7 @@ hopper_env/Balance-v1:
 # Hop-v1 (`make train-hop-dagger-v1`): DAgger from the analytic controller with the time
 # observation, DART noise on the expert's actions and half the envs following it, fits
 # by a fixed number of minibatch steps (a precise fit needs steps, not passes); then
-# PPO. README, "Training": the student did not land a hop (not shipped).
+# PPO. README, "Training": the student landed 1 of 64 validation hops (not shipped).
 hopper_env/Hop-v1:
   # 400 envs: each DAgger iteration labels 800 k states (the 0.7 m hop first landed
   # with 10x the data of a 40-env rollout).
