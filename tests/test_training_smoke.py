@@ -165,6 +165,29 @@ def test_dagger_returns_bootstrap_time_limits_but_not_falls() -> None:
     assert g[:, 2].tolist() == [2.0, 2.0, 2.0, 2.0]  # so is the end of the rollout
 
 
+def test_resume_continues_a_shipped_run_from_its_best_checkpoint(
+    runs: dict[str, Path], tmp_path: Path
+) -> None:
+    """A shipped run (training/models/) keeps only config.yaml and best/: --resume
+    continues its kept checkpoint, with that checkpoint's normalisation statistics."""
+    import shutil
+
+    from stable_baselines3 import PPO
+
+    from training import train
+
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    shutil.copy(runs["ppo"] / "config.yaml", shipped)
+    shutil.copytree(runs["ppo"] / "best", shipped / "best")
+    out = train.main(["--resume", str(shipped), "--run-dir", str(tmp_path / "runs"), *TINY])
+    kept = json.loads((shipped / "best" / "best.json").read_text())["timesteps"]
+    assert PPO.load(out / "final_model.zip").num_timesteps >= kept + 512
+    (shipped / "best" / "model.zip").unlink()
+    with pytest.raises(SystemExit, match=r"neither final_model\.zip nor best/model\.zip"):
+        train.main(["--resume", str(shipped), "--run-dir", str(tmp_path / "runs"), *TINY])
+
+
 def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Path) -> None:
     from training import compare
 

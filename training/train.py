@@ -151,11 +151,11 @@ def resolve_config(args: Args) -> dict[str, Any]:
 def resume_files(run: Path) -> tuple[Path, Path]:
     """The model and VecNormalize statistics a resumed run continues: the run's final
     model, else its kept `best/` checkpoint (all a shipped run has)."""
-    folder = run if (run / "final_model.zip").exists() else run / "best"
-    if not (folder / "model.zip").exists() and folder == run / "best":
-        raise SystemExit(f"--resume {run}: neither final_model.zip nor best/model.zip")
-    model = folder / ("final_model.zip" if folder == run else "model.zip")
-    return model, folder / "vecnormalize.pkl"
+    if (run / "final_model.zip").exists():
+        return run / "final_model.zip", run / "vecnormalize.pkl"
+    if (run / "best" / "model.zip").exists():
+        return run / "best" / "model.zip", run / "best" / "vecnormalize.pkl"
+    raise SystemExit(f"--resume {run}: neither final_model.zip nor best/model.zip")
 
 
 def make_success_eval(base: type, eval_env: Any, seed: int, best_dir: Path, **kwargs: Any) -> Any:
@@ -281,6 +281,8 @@ def main(argv: list[str] | None = None) -> Path:
             venv = ResidualVecEnv(venv, scale=args.residual)
         return VecMonitor(venv)
 
+    # What a resumed run continues: its model and normalisation statistics.
+    resumed = resume_files(Path(args.resume)) if args.resume else (None, None)
     train_kwargs = cfg.get("env_kwargs", {})
     # Validation (which checkpoint is kept) runs the task as evaluated: `eval_env_kwargs`
     # when a run trains under other options (Balance-v1 trains at 100 Hz, is evaluated at 250 Hz).
@@ -289,7 +291,7 @@ def main(argv: list[str] | None = None) -> Path:
     eval_env = make_env(min(args.eval_episodes, 64), args.seed + 10_000, eval_kwargs)
     if cfg.get("normalize"):
         if args.resume:
-            venv = VecNormalize.load(str(resume_files(Path(args.resume))[1]), venv)
+            venv = VecNormalize.load(str(resumed[1]), venv)
         else:
             venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99))
         # EvalCallback copies the training statistics into it before each evaluation
@@ -310,9 +312,7 @@ def main(argv: list[str] | None = None) -> Path:
     if args.resume:
         if args.dagger:
             raise SystemExit("--resume continues a trained model: it cannot be combined with --dagger")
-        model = Algo.load(
-            resume_files(Path(args.resume))[0], env=venv, device="cpu", tensorboard_log=str(run / "tb")
-        )
+        model = Algo.load(resumed[0], env=venv, device="cpu", tensorboard_log=str(run / "tb"))
         model.set_random_seed(args.seed)
     else:
         model = Algo(

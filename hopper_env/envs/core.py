@@ -19,9 +19,8 @@ METRICS: list[str] = list(TaskBatch.metric_names)
 BOOL_METRICS = {"recovered", "fell", "diverged", "success"}
 
 # The observation layout and bounds are the core's (`task::observation`), never re-typed.
-# Version 0 of the envs observes the first OBS_DIM components; later versions more of
-# them (`observation_space`).
-OBS_DIM: int = TaskBatch.observation_dim("balance", 0)
+# An env observes the first components of the layout, as many as its task and
+# version have (`observation_space`).
 OBS_NAMES: list[str] = list(TaskBatch.obs_names)
 OBS_INDEX: dict[str, int] = {name: i for i, name in enumerate(OBS_NAMES)}
 OBS_LOW = np.array(TaskBatch.obs_low, dtype=np.float32)
