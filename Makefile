@@ -75,6 +75,13 @@ train-hop-residual-v1: build ## Hop-v1 experiment: residual with a critic warm-u
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --residual 0.1 --critic-warmup 30 --n-envs 64 \
 		--total-timesteps 3000000 --eval-freq 250000 $(EVAL) $(RESIDUAL_HP) --hp 'env_kwargs={mu: [0.2, 0.8], mass_scale: 0.2}'
 
+train-hop-residual-robust: build ## Hop-v1 experiment: gated residual on the robust controller, randomised µ and mass factor (about 12 min; not shipped, README "Training")
+	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --residual 0.1 --residual-base robust --residual-gate 0.3 \
+		--critic-warmup 3 --n-envs 128 --total-timesteps 3200000 --eval-freq 262144 $(EVAL) \
+		--hp n_steps=1024 --hp batch_size=8192 --hp n_epochs=3 --hp gae_lambda=0.95 --hp learning_rate=3e-5 \
+		--hp clip_range=0.1 --hp target_kl=0.02 --hp 'policy_kwargs=dict(net_arch=[128, 128], log_std_init=-2.5)' \
+		--hp 'env_kwargs={mu: [0.2, 0.8], mass_factor: [0.8, 1.2]}'
+
 train-hop-scratch: build ## train the shipped from-scratch Hop agent (about 2 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v0 --total-timesteps 1500000 \
 		--eval-freq 250000 --eval-episodes 10
@@ -144,4 +151,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

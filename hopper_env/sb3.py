@@ -13,6 +13,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from hopper_env._core import TaskBatch
 from hopper_env.envs.core import (
     I64_MAX,
+    OBS_INDEX,
     REWARD_TERMS,
     U64_MAX,
     Buffers,
@@ -206,10 +207,31 @@ class HopperVecEnv(Snapshots, VecEnv):
         return [False for _ in self._indices(indices)]
 
 
-def residual_action(base: np.ndarray, action: np.ndarray, scale: float) -> np.ndarray:
+# The balance error's components in a v1 observation (controller/balance.rs: the norm of
+# (q1 − q1d, q2 − q2d, q̇1, q̇2) is what "balanced within a tolerance" means).
+_BALANCE_ERROR = [OBS_INDEX[k] for k in ("q1_error", "q2_error", "q1dot", "q2dot")]
+
+
+def residual_gate(obs: np.ndarray, width: float) -> np.ndarray:
+    """``min(1, (‖err‖ / width)²)`` per row of v1 observations `obs` (N, d), ``‖err‖``
+    the balance error to the target configuration; all ones for ``width == 0``.
+
+    A residual scaled by it vanishes where the robot is balanced. Ungated, a correction
+    of 0.5 N m held at rest keeps the analytic controller's balance law (static
+    stiffness about 27 N m per unit of error) outside the 0.01 tolerance, so no hop of
+    Hop-v1 counts as rebalanced, and it biases the robust controller's mass
+    identification, which reads the controller's own torques (README, "Training")."""
+    if width <= 0:
+        return np.ones((len(obs), 1), np.float32)
+    err = np.linalg.norm(np.asarray(obs, np.float64)[:, _BALANCE_ERROR], axis=1)
+    return np.minimum(1.0, (err / width) ** 2).astype(np.float32).reshape(-1, 1)
+
+
+def residual_action(base: np.ndarray, action: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
     """The action a residual policy applies: ``clip(base + scale * action, -1, 1)`` as
     float32, `base` being the analytic controller's action (both as fractions of the
-    torque limit, `action` reshaped to `base`'s shape)."""
+    torque limit, `action` reshaped to `base`'s shape; `scale` a number or one per row,
+    e.g. the scale times `residual_gate`)."""
     total = np.clip(base + scale * np.asarray(action).reshape(base.shape), -1.0, 1.0)
     return total.astype(np.float32)
 
@@ -218,14 +240,18 @@ class ResidualVecEnv(VecEnvWrapper):
     """Wraps a hopper SB3 VecEnv so that the action applied is
     ``residual_action(analytic(obs), agent_action, scale)``. The analytic controller
     keeps its phase per env and restarts it at each episode start, so the agent
-    learns a correction on top of the paper's controller (`scale` bounds how far it
-    can override it).
+    learns a correction on top of the paper's controller, or of the robust one with
+    ``robust=True`` (`scale` bounds how far it can override it; ``gate > 0`` scales the
+    correction by ``residual_gate(obs, gate)``, v1 observations only).
     """
 
-    def __init__(self, venv: Any, scale: float = 0.5) -> None:
+    def __init__(self, venv: Any, scale: float = 0.5, *, robust: bool = False, gate: float = 0.0) -> None:
         super().__init__(venv)
         self.scale = float(scale)
-        self.base = AnalyticPolicy(venv)
+        self.gate = float(gate)
+        if self.gate > 0 and venv.observation_space.shape[0] <= max(_BALANCE_ERROR):
+            raise ValueError("gate needs a v1 observation (the balance errors q1_error, q2_error)")
+        self.base = AnalyticPolicy(venv, robust=robust)
         self._obs: np.ndarray | None = None
         self._start = np.ones(self.num_envs, bool)
 
@@ -238,7 +264,8 @@ class ResidualVecEnv(VecEnvWrapper):
         assert self._obs is not None, "reset() first"
         base, _ = self.base.predict(self._obs, episode_start=self._start)
         self._start[:] = False
-        self.venv.step_async(residual_action(base, actions, self.scale))
+        scale = self.scale * residual_gate(self._obs, self.gate)
+        self.venv.step_async(residual_action(base, actions, scale))
 
     def step_wait(self):  # type: ignore[override]
         obs, rewards, dones, infos = self.venv.step_wait()

@@ -406,6 +406,38 @@ def test_robust_analytic_policy_recovers_balance_on_a_heavier_robot() -> None:
     assert recovered(True) >= 0.9
 
 
+def test_mass_factor_range_draws_one_factor_for_every_link_per_episode() -> None:
+    """`mass_factor=(lo, hi)` scales m1, m2 and I2 by one factor per episode (the balanced
+    configuration stays the nominal one); a fixed factor draws nothing, so its episodes
+    start where the default's do (but for the heavier robot's deeper resting
+    penetration, y)."""
+    from hopper_env._core import Params, TaskBatch
+
+    nominal = Params()
+    tb = TaskBatch(1, "hop", {"mass_factor": [0.8, 1.2]}, version=1)
+    obs = np.zeros((1, tb.obs_dim), np.float32)
+    factors = []
+    for seed in range(20):
+        tb.reset(0, obs, seed=seed)
+        p = tb.episode_params(0)
+        f = p.m1 / nominal.m1
+        assert p.m2 / nominal.m2 == pytest.approx(f, rel=1e-12)
+        assert p.i2 / nominal.i2 == pytest.approx(f, rel=1e-12)
+        factors.append(f)
+    assert 0.8 <= min(factors) < 0.9 and 1.1 < max(factors) < 1.2
+    assert tb.config()["mass_factor"] == (0.8, 1.2)
+
+    fixed = TaskBatch(1, "balance", {"mass_factor": 1.2}, version=1)
+    default = TaskBatch(1, "balance", version=1)
+    a, b = np.zeros((1, 16), np.float32), np.zeros((1, 16), np.float32)
+    fixed.reset(0, a, seed=3)
+    default.reset(0, b, seed=3)
+    assert a[0, 1] < b[0, 1] < 0
+    a[0, 1] = b[0, 1]
+    np.testing.assert_array_equal(a, b)
+    assert fixed.episode_params(0).m1 == pytest.approx(1.2 * nominal.m1, rel=1e-12)
+
+
 def test_robust_analytic_policy_hops_on_a_heavier_robot() -> None:
     """Hop-v0 on a robot 20 % heavier than the model: the paper's controller falls, the
     robust one (mass identified before the launch, friction-robust plan, flight

@@ -100,3 +100,40 @@ def test_sb3_trains_on_the_rust_batch() -> None:
     a_model, _ = model.predict(obs, deterministic=True)
     a_analytic, _ = pol.predict(obs)
     assert a_model.shape == a_analytic.shape == (4, 1)
+
+
+def test_residual_gate_vanishes_at_the_balanced_configuration() -> None:
+    """The gate is (‖err‖ / W)² up to 1, ‖err‖ the balance error in a v1 observation:
+    a gated residual barely moves the analytic controller's balance at rest."""
+    pytest.importorskip("stable_baselines3")
+    from hopper_env.envs.core import OBS_INDEX
+    from hopper_env.sb3 import HopperVecEnv, ResidualVecEnv, residual_gate
+
+    obs = np.zeros((3, 17), np.float32)
+    obs[1, OBS_INDEX["q2_error"]] = 0.03
+    obs[1, OBS_INDEX["q1dot"]] = 0.04  # ‖err‖ = 0.05
+    obs[2, OBS_INDEX["q2dot"]] = 2.0
+    np.testing.assert_allclose(residual_gate(obs, 0.1)[:, 0], [0.0, 0.25, 1.0], rtol=1e-6)
+    np.testing.assert_array_equal(residual_gate(obs, 0.0), np.ones((3, 1)))
+
+    def run(gate: float) -> float:
+        """Largest departure from the plain controller over the 100 steps before the
+        launch (balanced: the gate nearly closed) with the agent asking for 1 N m."""
+        venv = ResidualVecEnv(HopperVecEnv("hopper_env/Hop-v1", 2), scale=0.1, gate=gate)
+        plain = HopperVecEnv("hopper_env/Hop-v1", 2)
+        base = hopper_env.AnalyticPolicy(plain)
+        venv.seed(4)
+        plain.seed(4)
+        o, p = venv.reset(), plain.reset()
+        worst = 0.0
+        for _ in range(100):
+            a, _ = base.predict(p)
+            o, *_ = venv.step(np.full((2, 1), 0.05, np.float32))
+            p, *_ = plain.step(a)
+            worst = max(worst, float(np.abs(o - p)[:, :8].max()))
+        return worst
+
+    # Measured: 8e-5 gated, 0.066 ungated.
+    assert run(0.3) < 1e-3 and run(0.0) > 1e-2
+    with pytest.raises(ValueError, match="v1 observation"):
+        ResidualVecEnv(HopperVecEnv("hopper_env/Hop-v0", 1), gate=0.3)

@@ -34,6 +34,8 @@ def rest(n: int = 1, q2: float = 0.0) -> np.ndarray:
         (lambda: Simulator(1).step(np.zeros(1), substeps=10**9), ValueError, "substeps must be in"),
         (lambda: TaskBatch(1, "balance", {"control_rate": 1e-3}), ValueError, "control_rate"),
         (lambda: TaskBatch(1, "balance", {"mass_factor": 1e308}), ValueError, "mass_factor"),
+        (lambda: TaskBatch(1, "hop", {"mass_factor": (0.0, 1.2)}), ValueError, "mass_factor"),
+        (lambda: TaskBatch(1, "hop", {"mass_factor": (1.2, 0.8)}), ValueError, "mass_factor"),
         (lambda: TaskBatch(1, "balance", {"params": Params(kn=5e-324)}), ValueError, "resting penetration"),
         (
             lambda: TaskBatch(1, "balance", {"params": Params(m1=5e-324), "mass_factor": 0.4}),

@@ -43,9 +43,20 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     )
     return {
         "ppo": first,
-        # --env is ignored: a resumed run keeps the task of the run it continues.
+        # --env is ignored: a resumed run keeps the task of the run it continues; a
+        # hyperparameter given again overrides the run's.
         "resumed": train.main(
-            ["--resume", str(first), "--env", "hopper_env/Hop-v0", "--run-dir", str(out), *TINY]
+            [
+                "--resume",
+                str(first),
+                "--env",
+                "hopper_env/Hop-v0",
+                "--hp",
+                "learning_rate=1.5e-4",
+                "--run-dir",
+                str(out),
+                *TINY,
+            ]
         ),
         "dagger": train.main(
             [
@@ -81,7 +92,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "buffer_size=1000",
             ]
         ),
-        # Hop-v1's residual recipe, its two updates both in the critic warm-up.
+        # Hop-v1's residual recipe on the robust controller, its two updates both in the
+        # critic warm-up (one hop length: the robust controller plans each length once).
         "residual": train.main(
             [
                 "--algo",
@@ -90,8 +102,12 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "hopper_env/Hop-v1",
                 "--residual",
                 "0.3",
+                "--residual-base",
+                "robust",
                 "--critic-warmup",
                 "2",
+                "--hp",
+                "env_kwargs={mu: [0.3, 0.8], mass_factor: [0.9, 1.1], hop_range: [0.5, 0.5]}",
                 "--run-dir",
                 str(out),
                 *TINY,
@@ -127,13 +143,17 @@ def test_training_runs_write_a_reproducible_run_folder(runs: dict[str, Path]) ->
 
     resumed = yaml.safe_load((runs["resumed"] / "config.yaml").read_text())
     assert resumed["args"]["resume"] == str(runs["ppo"]) and resumed["args"]["env"] == "hopper_env/Balance-v0"
-    assert PPO.load(runs["resumed"] / "final_model.zip").num_timesteps >= 1024
+    continued = PPO.load(runs["resumed"] / "final_model.zip")
+    assert continued.num_timesteps >= 1024
+    assert continued.learning_rate == resumed["hyperparams"]["learning_rate"] == 1.5e-4
+    assert PPO.load(runs["ppo"] / "final_model.zip").learning_rate == 3e-4
     # --dagger: one record per iteration, the aggregated data set growing by 2 envs x 60 steps.
     stats = json.loads((runs["dagger"] / "dagger.json").read_text())
     assert [s["samples"] for s in stats] == [120, 240]
     assert all(s["loss"] < 1.0 for s in stats)
     assert json.loads((runs["dagger"] / "timing.json").read_text())["dagger_time_s"] > 0
-    assert yaml.safe_load((runs["residual"] / "config.yaml").read_text())["args"]["residual"] == 0.3
+    residual = yaml.safe_load((runs["residual"] / "config.yaml").read_text())["args"]
+    assert (residual["residual"], residual["residual_base"]) == (0.3, "robust")
     # --critic-warmup: through the warm-up (here the whole run) the actor is the zero
     # residual it started as, its log-std at the initial value.
     res = PPO.load(runs["residual"] / "final_model.zip")
@@ -207,6 +227,8 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
     report = (tmp_path / "report.md").read_text()
     assert "| analytic |" in text and "Balance-v0_ppo_0" in text
     assert "Hop-v1_ppo_residual_0" in report and "### friction µ" in report
+    # The residual is evaluated on the controller it was trained on.
+    assert compare.Trained(runs["residual"] / "final_model.zip").residual_robust
     # Each agent runs in its own version; the analytic controller in the latest.
     assert "Balance-v1_ppo_0" in report and "`hopper_env/Balance-v0`, `hopper_env/Balance-v1`" in report
     assert list(tmp_path.glob("*.png")) and list(tmp_path.glob("hop_*.gif"))

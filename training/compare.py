@@ -115,6 +115,8 @@ class Trained(Policy):
         args = cfg["args"]
         self.algo = args["algo"]
         self.residual = float(args.get("residual", 0.0))
+        self.residual_robust = args.get("residual_base", "paper") == "robust"
+        self.residual_gate = float(args.get("residual_gate", 0.0))
         self.task = "balance" if "Balance" in args["env"] else "hop"
         self.env_id = args["env"]
         # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
@@ -129,7 +131,7 @@ class Trained(Policy):
 
         from hopper_env import AnalyticPolicy
 
-        self.base = AnalyticPolicy(venv) if self.residual > 0 else None
+        self.base = AnalyticPolicy(venv, robust=self.residual_robust) if self.residual > 0 else None
         self.norm_env = None
         if self.norm.exists():
             # The run's statistics, frozen: the model sees normalised observations.
@@ -140,14 +142,14 @@ class Trained(Policy):
         return venv
 
     def act(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
-        from hopper_env.sb3 import residual_action
+        from hopper_env.sb3 import residual_action, residual_gate
 
         a, _ = self.model.predict(obs.astype(np.float32), deterministic=True)
         if self.base is not None:
             # The analytic controller reads the raw observation.
             raw = obs if self.norm_env is None else self.norm_env.get_original_obs()
             base, _ = self.base.predict(raw, episode_start=episode_start)
-            a = residual_action(base, a, self.residual)
+            a = residual_action(base, a, self.residual * residual_gate(raw, self.residual_gate))
         return a
 
 

@@ -42,6 +42,12 @@ class Args:
     """seeds the envs, the network initialisation and SB3"""
     residual: float = 0.0
     """> 0: residual policy on top of the analytic controller, with this action scale"""
+    residual_base: str = "paper"
+    """the controller a residual corrects: `paper` (AnalyticPolicy) or `robust`
+    (AnalyticPolicy(robust=True))"""
+    residual_gate: float = 0.0
+    """> 0: the residual is scaled by min(1, (balance error / this)²) (hopper_env.sb3.residual_gate),
+    so that it vanishes where the robot is balanced"""
     resume: str | None = None
     """continue training the final model of this run folder (its algorithm, env,
     residual scale, hyperparameters and VecNormalize statistics), or its `best/`
@@ -78,6 +84,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ap.add_argument("--total-timesteps", type=int, default=None)
     ap.add_argument("--seed", type=int, default=d.seed)
     ap.add_argument("--residual", type=float, default=d.residual)
+    ap.add_argument("--residual-base", default=d.residual_base, choices=["paper", "robust"])
+    ap.add_argument("--residual-gate", type=float, default=d.residual_gate)
     ap.add_argument("--resume", default=None, metavar="RUN_DIR")
     ap.add_argument("--dagger", type=int, default=d.dagger)
     ap.add_argument("--n-envs", type=int, default=None)
@@ -109,6 +117,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
         a.total_timesteps,
         a.seed,
         a.residual,
+        a.residual_base,
+        a.residual_gate,
         a.resume,
         a.dagger,
         a.n_envs,
@@ -135,6 +145,8 @@ def resolve_config(args: Args) -> dict[str, Any]:
             prev["args"]["env"],
             prev["args"]["residual"],
         )
+        args.residual_base = prev["args"].get("residual_base", "paper")
+        args.residual_gate = prev["args"].get("residual_gate", 0.0)
         cfg = {**prev["hyperparams"], **args.hyperparams}
     else:
         table = yaml.safe_load((Path(__file__).parent / "hyperparams" / f"{args.algo}.yml").read_text())
@@ -278,7 +290,8 @@ def main(argv: list[str] | None = None) -> Path:
         venv = HopperVecEnv(args.env, n, **kwargs)
         venv.seed(seed)
         if args.residual > 0:
-            venv = ResidualVecEnv(venv, scale=args.residual)
+            robust = args.residual_base == "robust"
+            venv = ResidualVecEnv(venv, scale=args.residual, robust=robust, gate=args.residual_gate)
         return VecMonitor(venv)
 
     # What a resumed run continues: its model and normalisation statistics.
@@ -312,7 +325,11 @@ def main(argv: list[str] | None = None) -> Path:
     if args.resume:
         if args.dagger:
             raise SystemExit("--resume continues a trained model: it cannot be combined with --dagger")
-        model = Algo.load(resumed[0], env=venv, device="cpu", tensorboard_log=str(run / "tb"))
+        # The saved model keeps its own hyperparameters unless they are passed again:
+        # the resolved ones (the run's, with this command's overrides) are what
+        # config.yaml records. The network cannot change (policy_kwargs).
+        hp = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
+        model = Algo.load(resumed[0], env=venv, device="cpu", tensorboard_log=str(run / "tb"), **hp)
         model.set_random_seed(args.seed)
     else:
         model = Algo(

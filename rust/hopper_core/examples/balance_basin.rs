@@ -68,7 +68,7 @@ fn main() {
             let cfg = TaskConfig {
                 velocity_perturbation: vel,
                 push_rate: push,
-                mass_factor: mass,
+                mass_factor: (mass, mass),
                 ..TaskConfig::balance()
             };
             let (mut fell, mut recovered, mut lost_contact) = (0, 0, 0);

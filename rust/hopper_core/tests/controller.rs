@@ -366,7 +366,8 @@ fn hop_sequence_lands_each_hop() {
 fn adaptive_balance_recovers_on_a_heavier_robot() {
     use hopper_core::controller::adapt::IdentifyConfig;
     use hopper_core::task::episode::Env;
-    let cfg = hopper_core::task::TaskConfig { mass_factor: 1.2, ..hopper_core::task::TaskConfig::balance() };
+    let cfg =
+        hopper_core::task::TaskConfig { mass_factor: (1.2, 1.2), ..hopper_core::task::TaskConfig::balance() };
     let m = Model::default();
     let recovered = |identify: Option<IdentifyConfig>| {
         let run = RunConfig {

@@ -75,7 +75,7 @@ fn unphysical_states_models_and_sizes_are_refused() {
         Err(Error::InvalidConfig { name: "num_threads", .. })
     ));
     let c = TaskConfig {
-        mass_factor: 0.4,
+        mass_factor: (0.4, 0.4),
         params: Params { m1: 5e-324, ..Params::default() },
         ..TaskConfig::balance()
     };

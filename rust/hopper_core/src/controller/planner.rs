@@ -17,7 +17,7 @@
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::f64::consts::FRAC_PI_2;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use rayon::prelude::*;
 
@@ -174,6 +174,13 @@ pub struct HopPlanner {
     fixed_cache: Mutex<HashMap<[u64; 8], Arc<PlannedHop>>>,
 }
 
+/// The data behind a lock, also after a thread panicked holding it: the registry and
+/// the caches are only ever pushed to or inserted into whole, so what they hold stays
+/// valid, and a panic elsewhere must not turn every later plan into one.
+fn locked<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
 impl HopPlanner {
     /// A planner for `model` with the search settings `config` and an empty cache
     /// ([`HopPlanner::shared`] shares one per model and settings).
@@ -191,7 +198,7 @@ impl HopPlanner {
     pub fn shared(model: Model, config: PlannerConfig) -> Arc<HopPlanner> {
         type Registry = Mutex<Vec<Arc<HopPlanner>>>;
         static SHARED: std::sync::OnceLock<Registry> = std::sync::OnceLock::new();
-        let mut reg = SHARED.get_or_init(|| Mutex::new(Vec::new())).lock().expect("planner registry");
+        let mut reg = locked(SHARED.get_or_init(|| Mutex::new(Vec::new())));
         if let Some(p) = reg.iter().find(|p| p.model == model && p.config == config) {
             return p.clone();
         }
@@ -213,11 +220,11 @@ impl HopPlanner {
     /// The plan for `request`, from the cache or by search.
     pub fn plan(&self, request: HopRequest) -> Result<Arc<PlannedHop>> {
         let key = [request.length.to_bits(), request.start_q2.to_bits(), request.landing_q2.to_bits()];
-        if let Some(p) = self.cache.lock().expect("planner cache").get(&key) {
+        if let Some(p) = locked(&self.cache).get(&key) {
             return Ok(p.clone());
         }
         let planned = Arc::new(self.search(request)?);
-        self.cache.lock().expect("planner cache").insert(key, planned.clone());
+        locked(&self.cache).insert(key, planned.clone());
         Ok(planned)
     }
 
@@ -328,7 +335,7 @@ impl HopPlanner {
             eta_d[3].to_bits(),
             correct as u64,
         ];
-        if let Some(p) = self.fixed_cache.lock().expect("planner cache").get(&key) {
+        if let Some(p) = locked(&self.fixed_cache).get(&key) {
             return Ok(p.clone());
         }
         let m = &self.model;
@@ -349,7 +356,7 @@ impl HopPlanner {
                 reason: format!("{request:?} has no balanced configuration"),
             }
         })?);
-        self.fixed_cache.lock().expect("planner cache").insert(key, planned.clone());
+        locked(&self.fixed_cache).insert(key, planned.clone());
         Ok(planned)
     }
 

@@ -64,9 +64,11 @@ pub struct TaskConfig {
     pub mu_range: (Real, Real),
     /// Masses m1, m2 (and I2 with m2) scaled per episode by a factor from 1 ± this.
     pub mass_scale: Real,
-    /// Fixed factor on the true masses (m1, m2, I2): the robot is heavier or lighter
-    /// than the nominal model that observations and controllers use.
-    pub mass_factor: Real,
+    /// Factor on the true masses (m1, m2, I2), drawn per episode from this range (one
+    /// factor for all links): the robot is heavier or lighter than the nominal model
+    /// that observations and controllers use, and its balanced configuration stays the
+    /// nominal one (per-link draws, `mass_scale`, move it).
+    pub mass_factor: (Real, Real),
     /// Gaussian sensor noise std on positions and angles [m, rad].
     pub noise_pos: Real,
     /// Gaussian sensor noise std on rates [m/s, rad/s].
@@ -121,7 +123,7 @@ impl TaskConfig {
             episode_length: 5.0,
             mu_range: (0.4, 0.4),
             mass_scale: 0.0,
-            mass_factor: 1.0,
+            mass_factor: (1.0, 1.0),
             noise_pos: 0.0,
             noise_vel: 0.0,
             q2_range: (-1.2, 0.6),
@@ -413,9 +415,9 @@ task_options! {
         |c| R(c.mu_range.0, c.mu_range.1), |c, v| c.mu_range = v.range();
     "mass_scale": Number, "-", None, Check::Fraction, "m1 and m2 (and I2) scaled per episode by U(1 − s, 1 + s)",
         |c| N(c.mass_scale), |c, v| c.mass_scale = v.number();
-    "mass_factor": Number, "-", None, Check::Above(0.0, 10.0),
-        "fixed factor on the true masses (model mismatch: X, L in the observation use the nominal masses)",
-        |c| N(c.mass_factor), |c, v| c.mass_factor = v.number();
+    "mass_factor": Range, "-", None, Check::Within(0.0, 10.0),
+        "factor on all true masses, drawn per episode from the range (model mismatch: X, L in the observation use the nominal masses)",
+        |c| R(c.mass_factor.0, c.mass_factor.1), |c, v| c.mass_factor = v.range();
     "noise_pos": Number, "m, rad", None, Check::Between(0.0, 1.0), "sensor noise std on x, y, q1, q2",
         |c| N(c.noise_pos), |c, v| c.noise_pos = v.number();
     "noise_vel": Number, "m/s, rad/s", None, Check::Between(0.0, 10.0), "sensor noise std on the rates",

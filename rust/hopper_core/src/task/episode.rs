@@ -128,7 +128,8 @@ impl Env {
     /// randomisation), its target and its start state. `target` fixes the target.
     pub fn reset(&mut self, cfg: &TaskConfig, target: Option<Real>) -> Result<()> {
         let rng = &mut self.rng;
-        let mut p = cfg.params.with_mass_factor(cfg.mass_factor);
+        // A fixed factor (the default) draws nothing: streams stay as they were.
+        let mut p = cfg.params.with_mass_factor(uniform(rng, cfg.mass_factor));
         if cfg.mass_scale > 0.0 {
             let s1 = uniform(rng, (1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale));
             let s2 = uniform(rng, (1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale));

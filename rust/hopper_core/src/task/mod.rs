@@ -188,10 +188,10 @@ pub struct EnvBatch {
 /// Checks that every model the randomisation can draw is valid and can stand at rest:
 /// the corners of the mass and friction ranges bound all draws.
 fn check_randomisation(cfg: &TaskConfig) -> Result<()> {
-    let f = cfg.mass_factor;
-    for s1 in [1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale] {
-        for s2 in [1.0 - cfg.mass_scale, 1.0 + cfg.mass_scale] {
-            for mu in [cfg.mu_range.0, cfg.mu_range.1] {
+    let (f, s, mu) = (cfg.mass_factor, cfg.mass_scale, cfg.mu_range);
+    for f in [f.0, f.1] {
+        for (s1, s2) in [(1.0 - s, 1.0 - s), (1.0 - s, 1.0 + s), (1.0 + s, 1.0 - s), (1.0 + s, 1.0 + s)] {
+            for mu in [mu.0, mu.1] {
                 let mut p = cfg.params;
                 p.m1 *= f * s1;
                 p.m2 *= f * s2;
