@@ -75,7 +75,7 @@ train-hop-residual-v1: build ## Hop-v1 experiment: residual with a critic warm-u
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --residual 0.1 --critic-warmup 30 --n-envs 64 \
 		--total-timesteps 3000000 --eval-freq 250000 $(EVAL) $(RESIDUAL_HP) --hp 'env_kwargs={mu: [0.2, 0.8], mass_scale: 0.2}'
 
-train-hop-residual-robust: build ## Hop-v1 experiment: gated residual on the robust controller, randomised µ and mass factor (about 12 min; not shipped, README "Training")
+train-hop-residual-robust: build ## Hop-v1 experiment: gated residual on the robust controller, randomised µ and mass factor (441 s alone, planning included; not shipped, README "Training")
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --residual 0.1 --residual-base robust --residual-gate 0.3 \
 		--critic-warmup 3 --n-envs 128 --total-timesteps 3200000 --eval-freq 262144 $(EVAL) \
 		--hp n_steps=1024 --hp batch_size=8192 --hp n_epochs=3 --hp gae_lambda=0.95 --hp learning_rate=3e-5 \

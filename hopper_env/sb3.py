@@ -243,17 +243,28 @@ class ResidualVecEnv(VecEnvWrapper):
     learns a correction on top of the paper's controller, or of the robust one with
     ``robust=True`` (`scale` bounds how far it can override it; ``gate > 0`` scales the
     correction by ``residual_gate(obs, gate)``, v1 observations only).
+
+    ``hold=k`` holds each agent action for k control periods of the controller (one
+    agent step is k env steps; its reward is their sum). An env whose episode ends
+    inside a hold reports it at the end of the hold, with that episode's last info;
+    for the rest of the hold its next episode runs the controller alone.
     """
 
-    def __init__(self, venv: Any, scale: float = 0.5, *, robust: bool = False, gate: float = 0.0) -> None:
+    def __init__(
+        self, venv: Any, scale: float = 0.5, *, robust: bool = False, gate: float = 0.0, hold: int = 1
+    ) -> None:
         super().__init__(venv)
         self.scale = float(scale)
         self.gate = float(gate)
+        self.hold = int(hold)
         if self.gate > 0 and venv.observation_space.shape[0] <= max(_BALANCE_ERROR):
             raise ValueError("gate needs a v1 observation (the balance errors q1_error, q2_error)")
+        if self.hold < 1:
+            raise ValueError(f"hold must be at least 1, got {hold}")
         self.base = AnalyticPolicy(venv, robust=robust)
         self._obs: np.ndarray | None = None
         self._start = np.ones(self.num_envs, bool)
+        self._actions: np.ndarray | None = None
 
     def reset(self) -> np.ndarray:
         self._obs = self.venv.reset()
@@ -262,13 +273,22 @@ class ResidualVecEnv(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         assert self._obs is not None, "reset() first"
-        base, _ = self.base.predict(self._obs, episode_start=self._start)
-        self._start[:] = False
-        scale = self.scale * residual_gate(self._obs, self.gate)
-        self.venv.step_async(residual_action(base, actions, scale))
+        self._actions = np.asarray(actions)
 
     def step_wait(self):  # type: ignore[override]
-        obs, rewards, dones, infos = self.venv.step_wait()
-        self._obs = obs
-        self._start = dones.copy()
-        return obs, rewards, dones, infos
+        assert self._obs is not None and self._actions is not None, "step_async() first"
+        total = np.zeros(self.num_envs, np.float32)
+        ended = np.zeros(self.num_envs, bool)
+        final: list[dict[str, Any] | None] = [None] * self.num_envs
+        for _ in range(self.hold):
+            base, _ = self.base.predict(self._obs, episode_start=self._start)
+            # After its episode ended inside the hold, an env runs the controller alone.
+            scale = np.where(ended[:, None], 0.0, self.scale * residual_gate(self._obs, self.gate))
+            obs, rewards, dones, infos = self.venv.step(residual_action(base, self._actions, scale))
+            total += np.where(ended, 0.0, rewards).astype(np.float32)
+            for i in np.flatnonzero(dones & ~ended):
+                final[i] = infos[i]
+            ended |= dones
+            self._obs, self._start = obs, dones.copy()
+        infos = [f if f is not None else info for f, info in zip(final, infos, strict=True)]
+        return self._obs, total, ended, infos

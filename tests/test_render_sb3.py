@@ -137,3 +137,29 @@ def test_residual_gate_vanishes_at_the_balanced_configuration() -> None:
     assert run(0.3) < 1e-3 and run(0.0) > 1e-2
     with pytest.raises(ValueError, match="v1 observation"):
         ResidualVecEnv(HopperVecEnv("hopper_env/Hop-v0", 1), gate=0.3)
+
+
+def test_residual_hold_steps_the_controller_k_periods_per_agent_step() -> None:
+    """hold=4: one agent step is four control periods of the controller (a zero residual:
+    exactly the controller), its reward their sum."""
+    pytest.importorskip("stable_baselines3")
+    from hopper_env.sb3 import HopperVecEnv, ResidualVecEnv
+
+    held = ResidualVecEnv(HopperVecEnv("hopper_env/Balance-v1", 3), scale=0.1, hold=4)
+    plain = HopperVecEnv("hopper_env/Balance-v1", 3)
+    base = hopper_env.AnalyticPolicy(plain)
+    held.seed(7)
+    plain.seed(7)
+    o, p = held.reset(), plain.reset()
+    for _ in range(5):
+        o, r, d, _ = held.step(np.zeros((3, 1), np.float32))
+        total = np.zeros(3, np.float32)
+        for _ in range(4):
+            a, _ = base.predict(p)
+            p, rp, _, _ = plain.step(a)
+            total += rp
+        np.testing.assert_array_equal(o, p)
+        np.testing.assert_allclose(r, total, rtol=1e-6)
+        assert not d.any()
+    with pytest.raises(ValueError, match="hold must be at least 1"):
+        ResidualVecEnv(HopperVecEnv("hopper_env/Balance-v1", 1), hold=0)

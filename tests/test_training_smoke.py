@@ -92,8 +92,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "buffer_size=1000",
             ]
         ),
-        # Hop-v1's residual recipe on the robust controller, its two updates both in the
-        # critic warm-up (one hop length: the robust controller plans each length once).
+        # Hop-v1's residual recipe on the robust controller, actions held for 2 periods,
+        # its two updates both in the critic warm-up (one hop length: the robust
+        # controller plans each length once).
         "residual": train.main(
             [
                 "--algo",
@@ -104,6 +105,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "0.3",
                 "--residual-base",
                 "robust",
+                "--residual-hold",
+                "2",
                 "--critic-warmup",
                 "2",
                 "--hp",
@@ -153,7 +156,7 @@ def test_training_runs_write_a_reproducible_run_folder(runs: dict[str, Path]) ->
     assert all(s["loss"] < 1.0 for s in stats)
     assert json.loads((runs["dagger"] / "timing.json").read_text())["dagger_time_s"] > 0
     residual = yaml.safe_load((runs["residual"] / "config.yaml").read_text())["args"]
-    assert (residual["residual"], residual["residual_base"]) == (0.3, "robust")
+    assert (residual["residual"], residual["residual_base"], residual["residual_hold"]) == (0.3, "robust", 2)
     # --critic-warmup: through the warm-up (here the whole run) the actor is the zero
     # residual it started as, its log-std at the initial value.
     res = PPO.load(runs["residual"] / "final_model.zip")

@@ -117,6 +117,7 @@ class Trained(Policy):
         self.residual = float(args.get("residual", 0.0))
         self.residual_robust = args.get("residual_base", "paper") == "robust"
         self.residual_gate = float(args.get("residual_gate", 0.0))
+        self.residual_hold = int(args.get("residual_hold", 1))
         self.task = "balance" if "Balance" in args["env"] else "hop"
         self.env_id = args["env"]
         # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
@@ -132,6 +133,8 @@ class Trained(Policy):
         from hopper_env import AnalyticPolicy
 
         self.base = AnalyticPolicy(venv, robust=self.residual_robust) if self.residual > 0 else None
+        self._held: np.ndarray | None = None
+        self._age = np.zeros(venv.num_envs, int)
         self.norm_env = None
         if self.norm.exists():
             # The run's statistics, frozen: the model sees normalised observations.
@@ -149,7 +152,12 @@ class Trained(Policy):
             # The analytic controller reads the raw observation.
             raw = obs if self.norm_env is None else self.norm_env.get_original_obs()
             base, _ = self.base.predict(raw, episode_start=episode_start)
-            a = residual_action(base, a, self.residual * residual_gate(raw, self.residual_gate))
+            # A held residual (trained with --residual-hold k) changes every k periods of an episode.
+            self._age = np.where(episode_start, 0, self._age)
+            fresh = (self._age % self.residual_hold == 0)[:, None]
+            self._held = a if self._held is None else np.where(fresh, a, self._held)
+            self._age += 1
+            a = residual_action(base, self._held, self.residual * residual_gate(raw, self.residual_gate))
         return a
 
 

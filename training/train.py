@@ -48,6 +48,9 @@ class Args:
     residual_gate: float = 0.0
     """> 0: the residual is scaled by min(1, (balance error / this)²) (hopper_env.sb3.residual_gate),
     so that it vanishes where the robot is balanced"""
+    residual_hold: int = 1
+    """> 1: the residual agent acts every this many control periods, holding its action
+    (one agent step = this many env steps; the budget counts agent steps)"""
     resume: str | None = None
     """continue training the final model of this run folder (its algorithm, env,
     residual scale, hyperparameters and VecNormalize statistics), or its `best/`
@@ -86,6 +89,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ap.add_argument("--residual", type=float, default=d.residual)
     ap.add_argument("--residual-base", default=d.residual_base, choices=["paper", "robust"])
     ap.add_argument("--residual-gate", type=float, default=d.residual_gate)
+    ap.add_argument("--residual-hold", type=int, default=d.residual_hold)
     ap.add_argument("--resume", default=None, metavar="RUN_DIR")
     ap.add_argument("--dagger", type=int, default=d.dagger)
     ap.add_argument("--n-envs", type=int, default=None)
@@ -119,6 +123,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         a.residual,
         a.residual_base,
         a.residual_gate,
+        a.residual_hold,
         a.resume,
         a.dagger,
         a.n_envs,
@@ -147,6 +152,7 @@ def resolve_config(args: Args) -> dict[str, Any]:
         )
         args.residual_base = prev["args"].get("residual_base", "paper")
         args.residual_gate = prev["args"].get("residual_gate", 0.0)
+        args.residual_hold = prev["args"].get("residual_hold", 1)
         cfg = {**prev["hyperparams"], **args.hyperparams}
     else:
         table = yaml.safe_load((Path(__file__).parent / "hyperparams" / f"{args.algo}.yml").read_text())
@@ -291,7 +297,9 @@ def main(argv: list[str] | None = None) -> Path:
         venv.seed(seed)
         if args.residual > 0:
             robust = args.residual_base == "robust"
-            venv = ResidualVecEnv(venv, scale=args.residual, robust=robust, gate=args.residual_gate)
+            venv = ResidualVecEnv(
+                venv, scale=args.residual, robust=robust, gate=args.residual_gate, hold=args.residual_hold
+            )
         return VecMonitor(venv)
 
     # What a resumed run continues: its model and normalisation statistics.
