@@ -196,7 +196,7 @@ def test_robust_sequence_snapshot_mid_identification_continues_bit_identically()
     assert twin.phases() == ctrl.phases() and twin.hops_queued() == ctrl.hops_queued()
 
 
-@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP3\x01\xff\xff", Simulator(2).get_snapshot()])
+@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP4\x01\xff\xff", Simulator(2).get_snapshot()])
 def test_bad_snapshots_are_refused_and_change_nothing(bad: bytes) -> None:
     sim = Simulator(3)
     before = sim.get_state()

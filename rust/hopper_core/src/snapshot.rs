@@ -8,8 +8,9 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 
 /// First bytes of every snapshot, with the format version (2: the task's env version
-/// and the controllers' mass identification; 3: the Hop episode's landed error).
-const MAGIC: &[u8; 8] = b"HOPSNAP3";
+/// and the controllers' mass identification; 3: the Hop episode's landed error; 4: the
+/// task's mass factor as a range).
+const MAGIC: &[u8; 8] = b"HOPSNAP4";
 
 /// What a snapshot holds; a snapshot of one kind is refused by the others.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
