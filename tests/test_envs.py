@@ -407,10 +407,9 @@ def test_robust_analytic_policy_recovers_balance_on_a_heavier_robot() -> None:
 
 
 def test_mass_factor_range_draws_one_factor_for_every_link_per_episode() -> None:
-    """`mass_factor=(lo, hi)` scales m1, m2 and I2 by one factor per episode (the balanced
-    configuration stays the nominal one); a fixed factor draws nothing, so its episodes
-    start where the default's do (but for the heavier robot's deeper resting
-    penetration, y)."""
+    """`mass_factor=(lo, hi)` scales m1, m2 and I2 by one factor per episode; a fixed
+    factor draws nothing, so its episodes start where the default's do (but for the
+    heavier robot's deeper resting penetration, y)."""
     from hopper_env._core import Params, TaskBatch
 
     nominal = Params()

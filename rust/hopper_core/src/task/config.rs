@@ -66,8 +66,8 @@ pub struct TaskConfig {
     pub mass_scale: Real,
     /// Factor on the true masses (m1, m2, I2), drawn per episode from this range (one
     /// factor for all links): the robot is heavier or lighter than the nominal model
-    /// that observations and controllers use, and its balanced configuration stays the
-    /// nominal one (per-link draws, `mass_scale`, move it).
+    /// that observations and controllers use, its mass ratio unchanged (per-link draws,
+    /// `mass_scale`, change that too).
     pub mass_factor: (Real, Real),
     /// Gaussian sensor noise std on positions and angles [m, rad].
     pub noise_pos: Real,
