@@ -261,6 +261,8 @@ class ResidualVecEnv(VecEnvWrapper):
             raise ValueError("gate needs a v1 observation (the balance errors q1_error, q2_error)")
         if self.hold < 1:
             raise ValueError(f"hold must be at least 1, got {hold}")
+        if not self.gate >= 0:
+            raise ValueError(f"gate must be non-negative (0: no gate), got {gate}")
         self.base = AnalyticPolicy(venv, robust=robust)
         self._obs: np.ndarray | None = None
         self._start = np.ones(self.num_envs, bool)

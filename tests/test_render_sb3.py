@@ -137,6 +137,9 @@ def test_residual_gate_vanishes_at_the_balanced_configuration() -> None:
     assert run(0.3) < 1e-3 and run(0.0) > 1e-2
     with pytest.raises(ValueError, match="v1 observation"):
         ResidualVecEnv(HopperVecEnv("hopper_env/Hop-v0", 1), gate=0.3)
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="gate must be non-negative"):
+            ResidualVecEnv(HopperVecEnv("hopper_env/Hop-v1", 1), gate=bad)
 
 
 def test_residual_hold_steps_the_controller_k_periods_per_agent_step() -> None:
