@@ -188,6 +188,17 @@ def test_dagger_returns_bootstrap_time_limits_but_not_falls() -> None:
     assert g[:, 2].tolist() == [2.0, 2.0, 2.0, 2.0]  # so is the end of the rollout
 
 
+@pytest.mark.parametrize(
+    "flag", [["--residual-gate", "0.3"], ["--residual-hold", "4"], ["--residual-base", "robust"]]
+)
+def test_residual_options_without_a_residual_are_refused(flag: list[str], tmp_path: Path) -> None:
+    from training import train
+
+    with pytest.raises(SystemExit, match="add --residual SCALE"):
+        train.main(["--env", "hopper_env/Hop-v1", *flag, "--run-dir", str(tmp_path), *TINY])
+    assert not list(tmp_path.iterdir())
+
+
 def test_resume_continues_a_shipped_run_from_its_best_checkpoint(
     runs: dict[str, Path], tmp_path: Path
 ) -> None:

@@ -272,6 +272,12 @@ class TimingCallback:
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     cfg = resolve_config(args)
+    if args.residual <= 0 and (
+        args.residual_base != "paper" or args.residual_gate or args.residual_hold != 1
+    ):
+        raise SystemExit(
+            "--residual-base, --residual-gate and --residual-hold shape a residual: add --residual SCALE"
+        )
 
     import torch
     from stable_baselines3 import PPO, SAC
