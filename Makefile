@@ -48,13 +48,17 @@ SEED ?= 0
 train-balance-v1: build ## train the pure-RL Balance-v1 agent, SEED=0|1|2 (PPO, linear actor, 12 M steps at 100 Hz; about 15 min on 2 cores)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v1 --seed $(SEED) --eval-freq 500000 $(EVAL)
 
-# The shipped pure-RL Balance-v1 agent (seed 2) fine-tuned under the comparison's kinds of
-# perturbation, drawn per episode; trained at its recipe's 100 Hz, validated at 250 Hz.
-ROBUST_BALANCE := {mu: [0.2, 0.8], mass_scale: 0.05, noise_pos: 0.002, noise_vel: 0.02, push_rate: 0.25}
-train-balance-robust: build ## Balance-v1 experiment: the pure-RL agent fine-tuned under randomised friction, masses, noise and pushes (about 5 min; not shipped)
-	$(PY) -m training.train --resume training/models/Balance-v1_ppo_2 --seed $(SEED) --total-timesteps 4000000 \
-		--eval-freq 500000 $(EVAL) --run-name Balance-v1_ppo_robust_$(SEED) \
+# Balance-v1 with learned integral action (issue 9, item 3; experiment): the pure-RL
+# recipe from random initialisation, the policy also observing the integrals of its
+# balance errors (conditional: only within 0.1 of balance), under friction and a
+# whole-robot mass factor drawn per episode; then the checkpoint with the best mean
+# over the comparison's conditions on validation seeds (training.select_checkpoint).
+ROBUST_BALANCE := {mu: [0.2, 0.8], mass_factor: [0.8, 1.2]}
+train-balance-robust: build ## Balance-v1 experiment: PPO with an error-integral observation under randomised µ and mass (about 15 min)
+	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v1 --seed $(SEED) --eval-freq 500000 $(EVAL) \
+		--run-name Balance-v1_ppo_integral_$(SEED) --hp 'error_integral={bound: 1.0, window: 0.1}' \
 		--hp 'env_kwargs={control_rate: 100, $(patsubst {%,%,$(ROBUST_BALANCE))' --hp 'eval_env_kwargs=$(ROBUST_BALANCE)'
+	$(PY) -m training.select_checkpoint runs/Balance-v1_ppo_integral_$(SEED)
 
 train-balance-dagger: build ## train the shipped DAgger-warm-started Balance agent (about 6 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v0 --dagger 6 --total-timesteps 1000000 \

@@ -1,12 +1,15 @@
-"""A stable-baselines3 `VecEnv` over the Rust batch, so SB3 trains on it directly, and the
-residual wrapper that adds an agent's action to the analytic controller's."""
+"""A stable-baselines3 `VecEnv` over the Rust batch, so SB3 trains on it directly, the
+residual wrapper that adds an agent's action to the analytic controller's, and the
+wrapper that gives a policy the integral of its balance errors."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvWrapper
 
@@ -294,3 +297,75 @@ class ResidualVecEnv(VecEnvWrapper):
             self._obs, self._start = obs, dones.copy()
         infos = [f if f is not None else info for f, info in zip(final, infos, strict=True)]
         return self._obs, total, ended, infos
+
+
+# The errors an `ErrorIntegralVecEnv` integrates: those from the balanced configuration.
+_INTEGRATED = [OBS_INDEX[k] for k in ("q1_error", "q2_error")]
+
+
+class ErrorIntegralVecEnv(VecEnvWrapper):
+    """Appends the time integrals of the observed errors from the balanced configuration,
+    ``∫ (q1 − q1d) dt`` and ``∫ (q2 − q2d) dt`` [rad s] since the episode began, to a v1
+    observation (columns ``d`` and ``d + 1``), each clipped to ``±bound`` (anti-windup).
+
+    A memoryless law answers a model error (the robot 20 % heavier than the model: its
+    holding torque 20 % off) with a steady offset, outside the 0.01 recovery tolerance;
+    with the integral in its observation a policy can act on it as a PI law does. The
+    integral is a rectangle sum over the agent's steps: ``I ← clip(I + h e, ±bound)``
+    with ``e`` the error just observed and ``h`` the agent's period (the control period
+    times a residual's hold), so its value does not depend on the control rate. With
+    ``window`` it integrates only while the balance error ‖err‖ (`residual_gate`'s) is
+    below it (conditional integration: the recovery's transient, the knee half a radian
+    off for a fraction of a second, does not wind it up). Each episode starts at zero; a
+    finished episode's ``terminal_observation`` carries its final integral.
+    """
+
+    def __init__(self, venv: Any, bound: float = 1.0, window: float = math.inf) -> None:
+        d = venv.observation_space.shape[0]
+        if d <= max(_INTEGRATED):
+            raise ValueError("ErrorIntegralVecEnv needs a v1 observation (q1_error, q2_error)")
+        if not (np.isfinite(bound) and bound > 0):
+            raise ValueError(f"bound must be positive and finite, got {bound}")
+        if not window > 0:
+            raise ValueError(f"window must be positive (inf: integrate everywhere), got {window}")
+        self.bound = float(bound)
+        self.window = float(window)
+        self.period = getattr(venv, "hold", 1) / float(venv.get_attr("config")[0]["control_rate"])
+        lim = np.full(len(_INTEGRATED), self.bound, np.float32)
+        space = spaces.Box(
+            np.concatenate([venv.observation_space.low, -lim]),
+            np.concatenate([venv.observation_space.high, lim]),
+            dtype=np.float32,
+        )
+        super().__init__(venv, observation_space=space)
+        self.integral = np.zeros((self.num_envs, len(_INTEGRATED)), np.float32)
+
+    def _with_integral(self, obs: np.ndarray) -> np.ndarray:
+        return np.concatenate([obs, self.integral], axis=1).astype(np.float32)
+
+    def _add(self, integral: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """``integral`` (n, 2) after observing ``obs`` (n, d)."""
+        obs = np.asarray(obs, np.float64)
+        near = np.linalg.norm(obs[:, _BALANCE_ERROR], axis=1) < self.window
+        step = np.where(near[:, None], self.period * obs[:, _INTEGRATED], 0.0)
+        return np.clip(integral + step, -self.bound, self.bound)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self.integral[:] = 0.0
+        return self._with_integral(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(actions)
+
+    def step_wait(self):  # type: ignore[override]
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for i in np.flatnonzero(dones):
+            final = infos[i].get("terminal_observation")
+            if final is not None:
+                total = self._add(self.integral[i : i + 1], np.asarray(final)[None])[0]
+                infos[i]["terminal_observation"] = np.concatenate([final, total]).astype(np.float32)
+        self.integral[:] = self._add(self.integral, obs)
+        # An ended env's obs is its next episode's first: its integral restarts at zero.
+        self.integral[dones] = 0.0
+        return self._with_integral(obs), rewards, dones, infos

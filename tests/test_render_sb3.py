@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -166,3 +167,61 @@ def test_residual_hold_steps_the_controller_k_periods_per_agent_step() -> None:
         assert not d.any()
     with pytest.raises(ValueError, match="hold must be at least 1"):
         ResidualVecEnv(HopperVecEnv("hopper_env/Balance-v1", 1), hold=0)
+
+
+@pytest.mark.parametrize("window", [math.inf, 0.3])
+def test_error_integral_sums_the_observed_balance_errors_per_episode(window: float) -> None:
+    """ErrorIntegralVecEnv appends h Σ (q1_error, q2_error) over the episode so far
+    (h the control period; with a window, only the steps whose balance error is below
+    it), clipped to ±bound, restarting at zero with each episode; a finished episode's
+    terminal observation carries its own final integral."""
+    pytest.importorskip("stable_baselines3")
+    from hopper_env.envs.core import OBS_INDEX
+    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv
+
+    cols = [OBS_INDEX["q1_error"], OBS_INDEX["q2_error"]]
+    err = [OBS_INDEX[k] for k in ("q1_error", "q2_error", "q1dot", "q2dot")]
+    wrapped = ErrorIntegralVecEnv(
+        HopperVecEnv("hopper_env/Balance-v1", 3, control_rate=100), bound=0.05, window=window
+    )
+
+    def add(total: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        near = np.linalg.norm(obs[:, err], axis=1) < window
+        return np.clip(total + 0.01 * obs[:, cols] * near[:, None], -0.05, 0.05)
+
+    plain = HopperVecEnv("hopper_env/Balance-v1", 3, control_rate=100)
+    assert wrapped.observation_space.shape == (18,)
+    np.testing.assert_allclose(wrapped.observation_space.high[-2:], [0.05, 0.05])
+    wrapped.seed(3)
+    plain.seed(3)
+    o, p = wrapped.reset(), plain.reset()
+    np.testing.assert_array_equal(o[:, :16], p)
+    np.testing.assert_array_equal(o[:, 16:], 0.0)
+    total = np.zeros((3, 2))
+    ended = clipped = skipped = 0
+    for _ in range(300):  # zero torque: episodes fall and restart
+        o, _, d, infos = wrapped.step(np.zeros((3, 1), np.float32))
+        p, _, dp, pinfos = plain.step(np.zeros((3, 1), np.float32))
+        np.testing.assert_array_equal(o[:, :16], p)
+        np.testing.assert_array_equal(d, dp)
+        for i in np.flatnonzero(d):
+            final = infos[i]["terminal_observation"]
+            expected = add(total[i : i + 1], pinfos[i]["terminal_observation"][None])[0]
+            np.testing.assert_allclose(final[16:], expected, atol=1e-6)
+            ended += 1
+        skipped += int((np.linalg.norm(p[:, err], axis=1) >= window).sum())
+        total = add(total, p)
+        total[d] = 0.0
+        clipped += int((np.abs(total) == 0.05).any())
+        np.testing.assert_allclose(o[:, 16:], total, atol=1e-6)
+    # Falling under zero torque winds an unconditional integral up to its bound; the
+    # window leaves out the steps far from balance.
+    assert ended > 0 and (clipped > 0 if window == math.inf else skipped > 0)
+    with pytest.raises(ValueError, match="v1 observation"):
+        ErrorIntegralVecEnv(HopperVecEnv("hopper_env/Balance-v0", 1))
+    for bad in (0.0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="bound must be positive"):
+            ErrorIntegralVecEnv(HopperVecEnv("hopper_env/Balance-v1", 1), bound=bad)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="window must be positive"):
+            ErrorIntegralVecEnv(HopperVecEnv("hopper_env/Balance-v1", 1), window=bad)

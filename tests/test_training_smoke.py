@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -121,6 +122,26 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "balance_v1": train.main(
             ["--algo", "ppo", "--env", "hopper_env/Balance-v1", "--run-dir", str(out), *TINY, *ppo]
         ),
+        # The robust Balance recipe's wrapper: the policy observes its errors' integrals,
+        # trained under a mass-factor range.
+        "integral": train.main(
+            [
+                "--algo",
+                "ppo",
+                "--env",
+                "hopper_env/Balance-v1",
+                "--run-name",
+                "Balance-v1_ppo_integral_0",
+                "--hp",
+                "error_integral={bound: 0.5, window: 0.2}",
+                "--hp",
+                "env_kwargs={control_rate: 100, mass_factor: [0.8, 1.2]}",
+                "--run-dir",
+                str(out),
+                *TINY,
+                *ppo,
+            ]
+        ),
     }
 
 
@@ -199,6 +220,21 @@ def test_residual_options_without_a_residual_are_refused(flag: list[str], tmp_pa
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--residual", "0.1", "--hp", "error_integral={bound: 1.0}"], "cannot be combined with --residual"),
+        (["--hp", "freeze_normalization=true"], "use it with --resume"),
+    ],
+)
+def test_inconsistent_training_options_are_refused(argv: list[str], message: str, tmp_path: Path) -> None:
+    from training import train
+
+    with pytest.raises(SystemExit, match=message):
+        train.main(["--env", "hopper_env/Balance-v1", *argv, "--run-dir", str(tmp_path), *TINY])
+    assert not list(tmp_path.iterdir())
+
+
 def test_resume_continues_a_shipped_run_from_its_best_checkpoint(
     runs: dict[str, Path], tmp_path: Path
 ) -> None:
@@ -222,6 +258,30 @@ def test_resume_continues_a_shipped_run_from_its_best_checkpoint(
         train.main(["--resume", str(shipped), "--run-dir", str(tmp_path / "runs"), *TINY])
 
 
+def test_resume_from_a_best_folder_continues_that_checkpoint(runs: dict[str, Path], tmp_path: Path) -> None:
+    """--resume RUN/best continues the kept checkpoint of a run that also has a final
+    model, with the run's settings (here its error integral) and name; with
+    freeze_normalization its observation statistics stay the checkpoint's."""
+    from stable_baselines3 import PPO
+
+    from training import train
+
+    best = runs["integral"] / "best"
+    assert train.resume_files(best) == (best / "model.zip", best / "vecnormalize.pkl")
+    assert train.resume_files(runs["integral"])[0].name == "final_model.zip"
+    frozen = ["--hp", "freeze_normalization=true"]
+    out = train.main(["--resume", str(best), *frozen, "--run-dir", str(tmp_path), *TINY])
+    assert out.name == "Balance-v1_ppo_integral_0_resumed"
+    # Frozen: the continued run's statistics are the checkpoint's.
+    stats = (best / "vecnormalize.pkl", out / "vecnormalize.pkl")
+    before, after = (pickle.loads(p.read_bytes()) for p in stats)
+    np.testing.assert_array_equal(before.obs_rms.mean, after.obs_rms.mean)
+    assert before.obs_rms.count == after.obs_rms.count
+    cfg = yaml.safe_load((out / "config.yaml").read_text())
+    assert cfg["hyperparams"]["error_integral"] == {"bound": 0.5, "window": 0.2}
+    assert PPO.load(out / "final_model.zip").observation_space.shape == (18,)
+
+
 def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Path) -> None:
     from training import compare
 
@@ -231,6 +291,7 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
             str(runs["ppo"] / "final_model.zip"),
             str(runs["residual"] / "final_model.zip"),
             str(runs["balance_v1"] / "final_model.zip"),
+            str(runs["integral"] / "final_model.zip"),
             "--episodes",
             "2",
             "--quick",
@@ -246,6 +307,14 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
     # Each agent runs in its own version; the analytic controller in the latest.
     assert "Balance-v1_ppo_0" in report and "`hopper_env/Balance-v0`, `hopper_env/Balance-v1`" in report
     assert list(tmp_path.glob("*.png")) and list(tmp_path.glob("hop_*.gif"))
+    # The integral agent sees the 16 + 2 columns it was trained on.
+    integral = compare.Trained(runs["integral"] / "final_model.zip")
+    assert integral.error_integral == {"bound": 0.5, "window": 0.2}
+    assert integral.model.observation_space.shape == (18,)
+    assert "| Balance-v1_ppo_integral_0 |" in report
+    # Each task's sweep means, one row per policy (the quick run has one sweep point).
+    assert report.count("### Mean over the sweeps") == 2
+    assert "| policy | mean recovered over the 1 sweep point | mean fell |" in text
 
 
 @pytest.mark.parametrize(
@@ -256,3 +325,28 @@ def test_scripts_start_from_the_repository_root(command: list[str]) -> None:
         [sys.executable, *command, "--help"], cwd=ROOT, capture_output=True, text=True, check=True
     )
     assert out.stdout.startswith("usage:")
+
+
+def test_select_keeps_the_checkpoint_with_the_best_mean_over_the_conditions(
+    runs: dict[str, Path], tmp_path: Path
+) -> None:
+    """training.select_checkpoint scores best/ and every periodic checkpoint (each with its own
+    normalisation statistics) over the conditions on validation seeds and keeps the
+    highest mean (success − fell) in best/."""
+    import shutil
+
+    from training import select_checkpoint
+
+    run = tmp_path / runs["integral"].name
+    shutil.copytree(runs["integral"], run)
+    select_checkpoint.main([str(run), "--episodes", "2", "--quick"])
+    sel = json.loads((run / "best" / "selection.json").read_text())
+    assert set(sel["candidates"]) == {"best/model.zip", "checkpoints/model_512_steps.zip"}
+    assert sel["seed"] == 10_000 and sel["quick"] and sel["episodes"] == 2
+    scores = {k: v["score"] for k, v in sel["candidates"].items()}
+    assert scores[sel["chosen"]] == max(scores.values())
+    for v in sel["candidates"].values():
+        assert v["score"] == pytest.approx(v["success"] - v["fell"])
+    if sel["chosen"] != "best/model.zip":
+        kept = run / "checkpoints" / "model_512_steps.zip"
+        assert (run / "best" / "model.zip").read_bytes() == kept.read_bytes()

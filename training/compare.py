@@ -118,24 +118,32 @@ class Trained(Policy):
         self.residual_robust = args.get("residual_base", "paper") == "robust"
         self.residual_gate = float(args.get("residual_gate", 0.0))
         self.residual_hold = int(args.get("residual_hold", 1))
+        self.error_integral: dict[str, float] | None = cfg["hyperparams"].get("error_integral")
         self.task = "balance" if "Balance" in args["env"] else "hop"
         self.env_id = args["env"]
         # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
         # with its own normalisation statistics) when it has one.
         self.name = run.name if path.name in ("final_model.zip", "model.zip") else f"{run.name}/{path.stem}"
         self.model = {"ppo": PPO, "sac": SAC}[self.algo].load(path, device="cpu")
+        # A checkpoint's own statistics: best/'s, or a periodic checkpoint's
+        # (checkpoints/model_vecnormalize_<steps>_steps.pkl beside model_<steps>_steps.zip).
         own = path.parent / "vecnormalize.pkl"
+        if path.stem.startswith("model_") and path.stem.endswith("_steps"):
+            own = path.with_name(path.stem.replace("model_", "model_vecnormalize_", 1) + ".pkl")
         self.norm = own if own.exists() else run / "vecnormalize.pkl"
 
     def bind(self, venv: Any) -> Any:
         from stable_baselines3.common.vec_env import VecNormalize
 
         from hopper_env import AnalyticPolicy
+        from hopper_env.sb3 import ErrorIntegralVecEnv
 
         self.base = AnalyticPolicy(venv, robust=self.residual_robust) if self.residual > 0 else None
         self._held: np.ndarray | None = None
         self._age = np.zeros(venv.num_envs, int)
         self.norm_env = None
+        if self.error_integral:
+            venv = ErrorIntegralVecEnv(venv, **self.error_integral)
         if self.norm.exists():
             # The run's statistics, frozen: the model sees normalised observations.
             self.norm_env = VecNormalize.load(str(self.norm), venv)
@@ -301,6 +309,23 @@ def shipped_models() -> list[Path]:
     ]
 
 
+def sweep_means(task: str, results: dict[str, list[tuple[Condition, str, dict[str, float]]]]) -> str:
+    """Each policy's success and fall rates averaged over the sweep points (every
+    condition but nominal, each point weighted alike): the figure the robustness
+    targets are stated in."""
+    rows: dict[str, list[dict[str, float]]] = {}
+    for sweep, entries in results.items():
+        if sweep != "nominal":
+            for _, name, s in entries:
+                rows.setdefault(name, []).append(s)
+    word = "recovered" if task == "balance" else "success"
+    n = len(next(iter(rows.values()), []))
+    head = f"| policy | mean {word} over the {n} sweep point{'s' * (n != 1)} | mean fell |"
+    pct = lambda ss, k: f"{100 * float(np.mean([s[k] for s in ss])):.1f} %"  # noqa: E731
+    body = [f"| {name} | {pct(ss, 'success')} | {pct(ss, 'fell')} |" for name, ss in rows.items()]
+    return "\n".join([head, "|---|---|---|", *body])
+
+
 def main(argv: list[str] | None = None) -> str:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
@@ -398,6 +423,10 @@ def main(argv: list[str] | None = None) -> str:
                 fig.savefig(args.out / png, dpi=100)
                 plt.close(fig)
                 report += [f"![{task} {sweep}]({png})", ""]
+        if len(results) > 1:
+            means = sweep_means(task, results)
+            report += ["### Mean over the sweeps", "", means, ""]
+            printed.append(f"{task.capitalize()} (mean over the sweeps)\n{means}")
     if not args.no_gif and "hop" in args.tasks:
         report += ["## One hop of each policy (0.5 m)", ""]
         for p in policies:

@@ -23,6 +23,7 @@ KEEP = [
     "best/model.zip",
     "best/vecnormalize.pkl",
     "best/best.json",
+    "best/selection.json",  # training.select_checkpoint: the candidates and the one kept
 ]
 
 

@@ -54,8 +54,8 @@ class Args:
     resume: str | None = None
     """continue training the final model of this run folder (its algorithm, env,
     residual scale, hyperparameters and VecNormalize statistics), or its `best/`
-    checkpoint when it has no final model (a shipped run in training/models/); the
-    budget is then the number of extra steps"""
+    checkpoint when it has no final model (a shipped run in training/models/) or when
+    given RUN/best; the budget is then the number of extra steps"""
     dagger: int = 0
     """> 0 (PPO only): warm-start the policy by this many DAgger iterations from the
     analytic controller (training.imitate) before PPO"""
@@ -144,7 +144,7 @@ def resolve_config(args: Args) -> dict[str, Any]:
     its algorithm, env, residual scale and hyperparameters from the run it continues
     (sets them on `args`), so that it trains the same task with the same settings."""
     if args.resume:
-        prev = yaml.safe_load((Path(args.resume) / "config.yaml").read_text())
+        prev = yaml.safe_load((run_folder(Path(args.resume)) / "config.yaml").read_text())
         args.algo, args.env, args.residual = (
             prev["args"]["algo"],
             prev["args"]["env"],
@@ -166,9 +166,20 @@ def resolve_config(args: Args) -> dict[str, Any]:
     return cfg
 
 
+def run_folder(path: Path) -> Path:
+    """The run folder of `path`: `path` itself, or the run a `best/` checkpoint folder
+    belongs to."""
+    if not (path / "config.yaml").exists() and path.name == "best" and (path.parent / "config.yaml").exists():
+        return path.parent
+    return path
+
+
 def resume_files(run: Path) -> tuple[Path, Path]:
-    """The model and VecNormalize statistics a resumed run continues: the run's final
-    model, else its kept `best/` checkpoint (all a shipped run has)."""
+    """The model and VecNormalize statistics a resumed run continues: a `best/` folder's
+    checkpoint when given one (RUN/best), else the run's final model, else its kept
+    `best/` checkpoint (all a shipped run has)."""
+    if run.name == "best" and (run / "model.zip").exists():
+        return run / "model.zip", run / "vecnormalize.pkl"
     if (run / "final_model.zip").exists():
         return run / "final_model.zip", run / "vecnormalize.pkl"
     if (run / "best" / "model.zip").exists():
@@ -278,6 +289,12 @@ def main(argv: list[str] | None = None) -> Path:
         raise SystemExit(
             "--residual-base, --residual-gate and --residual-hold shape a residual: add --residual SCALE"
         )
+    if args.residual > 0 and cfg.get("error_integral"):
+        # compare.py's residual reads the raw observation, and a held residual's integral
+        # would step per hold: the two are not combined.
+        raise SystemExit("error_integral is for a policy acting alone: it cannot be combined with --residual")
+    if cfg.get("freeze_normalization") and not args.resume:
+        raise SystemExit("freeze_normalization keeps a resumed run's statistics: use it with --resume")
 
     import torch
     from stable_baselines3 import PPO, SAC
@@ -285,11 +302,11 @@ def main(argv: list[str] | None = None) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import hopper_env  # noqa: F401
-    from hopper_env.sb3 import HopperVecEnv, ResidualVecEnv
+    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv, ResidualVecEnv
 
     torch.set_num_threads(args.threads)
     name = args.run_name or (
-        f"{Path(args.resume).name}_resumed"
+        f"{run_folder(Path(args.resume)).name}_resumed"
         if args.resume
         else f"{args.env.split('/')[-1]}_{args.algo}{'_residual' if args.residual else ''}"
         f"{'_dagger' if args.dagger else ''}_{args.seed}"
@@ -306,6 +323,10 @@ def main(argv: list[str] | None = None) -> Path:
             venv = ResidualVecEnv(
                 venv, scale=args.residual, robust=robust, gate=args.residual_gate, hold=args.residual_hold
             )
+        if cfg.get("error_integral"):
+            # `error_integral: {bound: B, window: W}`: the policy also observes its balance
+            # errors' integrals (hopper_env.sb3.ErrorIntegralVecEnv).
+            venv = ErrorIntegralVecEnv(venv, **cfg["error_integral"])
         return VecMonitor(venv)
 
     # What a resumed run continues: its model and normalisation statistics.
@@ -319,6 +340,10 @@ def main(argv: list[str] | None = None) -> Path:
     if cfg.get("normalize"):
         if args.resume:
             venv = VecNormalize.load(str(resumed[1]), venv)
+            # `freeze_normalization: true`: the continued policy's weights act on the
+            # statistics it was trained with; updated under new perturbations (pushes,
+            # noise: larger variances) they would soften a linear law's effective gains.
+            venv.training = not cfg.get("freeze_normalization", False)
         else:
             venv = VecNormalize(venv, gamma=cfg.get("gamma", 0.99))
         # EvalCallback copies the training statistics into it before each evaluation
@@ -330,7 +355,17 @@ def main(argv: list[str] | None = None) -> Path:
         k: v
         for k, v in cfg.items()
         if k
-        not in ("n_envs", "policy", "total_timesteps", "normalize", "env_kwargs", "eval_env_kwargs", "dagger")
+        not in (
+            "n_envs",
+            "policy",
+            "total_timesteps",
+            "normalize",
+            "env_kwargs",
+            "eval_env_kwargs",
+            "dagger",
+            "error_integral",
+            "freeze_normalization",
+        )
     }
     if isinstance(algo_kwargs.get("policy_kwargs"), str):
         # e.g. "dict(net_arch=[256, 256], activation_fn=nn.SiLU)"
