@@ -215,6 +215,11 @@ class HopperVecEnv(Snapshots, VecEnv):
 _BALANCE_ERROR = [OBS_INDEX[k] for k in ("q1_error", "q2_error", "q1dot", "q2dot")]
 
 
+def balance_error_norm(obs: np.ndarray) -> np.ndarray:
+    """‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖ per row of v1 observations `obs` (N, d), float64."""
+    return np.linalg.norm(np.asarray(obs, np.float64)[:, _BALANCE_ERROR], axis=1)
+
+
 def residual_gate(obs: np.ndarray, width: float) -> np.ndarray:
     """``min(1, (‖err‖ / width)²)`` per row of v1 observations `obs` (N, d), ``‖err‖``
     the balance error to the target configuration; all ones for ``width == 0``.
@@ -226,8 +231,7 @@ def residual_gate(obs: np.ndarray, width: float) -> np.ndarray:
     identification, which reads the controller's own torques (README, "Training")."""
     if width <= 0:
         return np.ones((len(obs), 1), np.float32)
-    err = np.linalg.norm(np.asarray(obs, np.float64)[:, _BALANCE_ERROR], axis=1)
-    return np.minimum(1.0, (err / width) ** 2).astype(np.float32).reshape(-1, 1)
+    return np.minimum(1.0, (balance_error_norm(obs) / width) ** 2).astype(np.float32).reshape(-1, 1)
 
 
 def residual_action(base: np.ndarray, action: np.ndarray, scale: float | np.ndarray) -> np.ndarray:
@@ -314,7 +318,7 @@ class ErrorIntegralVecEnv(VecEnvWrapper):
     integral is a rectangle sum over the agent's steps: ``I ← clip(I + h e, ±bound)``
     with ``e`` the error just observed and ``h`` the agent's period (the control period
     times a residual's hold), so its value does not depend on the control rate. With
-    ``window`` it integrates only while the balance error ‖err‖ (`residual_gate`'s) is
+    ``window`` it integrates only while the balance error (`balance_error_norm`) is
     below it (conditional integration: the recovery's transient, the knee half a radian
     off for a fraction of a second, does not wind it up). Each episode starts at zero; a
     finished episode's ``terminal_observation`` carries its final integral.
@@ -341,13 +345,12 @@ class ErrorIntegralVecEnv(VecEnvWrapper):
         self.integral = np.zeros((self.num_envs, len(_INTEGRATED)), np.float32)
 
     def _with_integral(self, obs: np.ndarray) -> np.ndarray:
-        return np.concatenate([obs, self.integral], axis=1).astype(np.float32)
+        return np.concatenate([obs, self.integral], axis=1, dtype=np.float32)
 
     def _add(self, integral: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """``integral`` (n, 2) after observing ``obs`` (n, d)."""
-        obs = np.asarray(obs, np.float64)
-        near = np.linalg.norm(obs[:, _BALANCE_ERROR], axis=1) < self.window
-        step = np.where(near[:, None], self.period * obs[:, _INTEGRATED], 0.0)
+        near = balance_error_norm(obs) < self.window
+        step = np.where(near[:, None], self.period * np.asarray(obs, np.float64)[:, _INTEGRATED], 0.0)
         return np.clip(integral + step, -self.bound, self.bound)
 
     def reset(self) -> np.ndarray:
