@@ -178,7 +178,7 @@ def resume_files(run: Path) -> tuple[Path, Path]:
     """The model and VecNormalize statistics a resumed run continues: a `best/` folder's
     checkpoint when given one (RUN/best), else the run's final model, else its kept
     `best/` checkpoint (all a shipped run has)."""
-    if run.name == "best" and (run / "model.zip").exists():
+    if run_folder(run) != run and (run / "model.zip").exists():
         return run / "model.zip", run / "vecnormalize.pkl"
     if (run / "final_model.zip").exists():
         return run / "final_model.zip", run / "vecnormalize.pkl"
