@@ -54,7 +54,7 @@ train-balance-v1: build ## train the pure-RL Balance-v1 agent, SEED=0|1|2 (PPO, 
 # whole-robot mass factor drawn per episode; then the checkpoint with the best mean
 # over the comparison's conditions on validation seeds (training.select_checkpoint).
 ROBUST_BALANCE := {mu: [0.2, 0.8], mass_factor: [0.8, 1.2]}
-train-balance-robust: build ## Balance-v1 experiment: PPO with an error-integral observation under randomised µ and mass, then checkpoint selection (about 16 min)
+train-balance-robust: build ## Balance-v1 experiment: PPO with an error-integral observation under randomised µ and mass, then checkpoint selection (16-18 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v1 --seed $(SEED) --eval-freq 500000 $(EVAL) \
 		--run-name Balance-v1_ppo_integral_$(SEED) --hp 'error_integral={bound: 1.0, window: 0.1}' \
 		--hp 'env_kwargs={control_rate: 100, $(patsubst {%,%,$(ROBUST_BALANCE))' --hp 'eval_env_kwargs=$(ROBUST_BALANCE)'
