@@ -143,10 +143,11 @@ test-all: test test-rllib ## `test` and the RLlib smoke test
 bench-venv: venv ## install the bench extra (MuJoCo) into .venv
 	$(REQUIREMENTS) bench | $(PIP) install --quiet -r /dev/stdin
 
-bench: build bench-venv ## simulator benchmark against NumPy and MuJoCo (prints figures)
+bench: build bench-venv ## simulator and env benchmarks against NumPy and MuJoCo, roofline (benchmarks/results/)
 	cargo run --release -p hopper_core --example integrator_study
-	$(PY) benchmarks/bench_simulator.py
-	$(PY) benchmarks/bench_envs.py
+	cargo run --release -q -p hopper_core --example roofline > benchmarks/results/roofline.txt && cat benchmarks/results/roofline.txt
+	$(PY) benchmarks/bench_simulator.py > benchmarks/results/simulator.txt && cat benchmarks/results/simulator.txt
+	$(PY) benchmarks/bench_envs.py > benchmarks/results/envs.txt && cat benchmarks/results/envs.txt
 
 soak: build ## soak: 10 M env steps of the native vector envs; RSS and threads must stay flat (benchmarks/results/soak.md)
 	$(PY) benchmarks/soak.py

@@ -4,7 +4,7 @@ Run: ``make bench`` (or ``.venv/bin/python benchmarks/bench_envs.py``).
 
 Env steps per second (summed over the N envs) with random actions, autoreset on,
 for hopper_env/Balance-v0 through `gymnasium.make_vec(..., vectorization_mode=
-"vector_entry_point")` at N = 1, 16, 256, and, in the same run, Gymnasium's MuJoCo
+"vector_entry_point")` at N = 1, 16, 256 and 1024, and, in the same run, Gymnasium's MuJoCo
 `Hopper-v5` as a single env (`gymnasium.make`) and as `make_vec` with the sync
 vectoriser and N = 8. Simulated seconds per wall second too: one hopper_env step is
 1/control_rate (4 ms by default), one Hopper-v5 step 8 ms (4 frames of 2 ms).
@@ -41,7 +41,7 @@ def steps_per_second(env, n: int, min_time: float, vector: bool) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--min-time", type=float, default=2.0)
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 1024])
     args = ap.parse_args()
 
     rows = []

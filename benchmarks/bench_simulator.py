@@ -9,10 +9,14 @@ active in every step (the expensive case). Figures:
 * simulated seconds per wall-clock second, summed over the N systems;
 * physics substeps per second, summed over the N systems;
 * ratios against (a) the same equations in NumPy vectorised over N, at the same
-  step (one thread; NumPy's elementwise ops do not thread), and (b) MuJoCo's
-  Hopper-v5 model (gymnasium's hopper.xml, 2 ms step) stepped with mujoco.mj_step,
-  single-threaded. MuJoCo simulates a different robot; it is the speed RL users
-  measure simulators against.
+  step (one thread; NumPy's elementwise ops do not thread), (b) MuJoCo's Hopper-v5
+  model (gymnasium's hopper.xml, 2 ms step) stepped with mujoco.mj_step,
+  single-threaded, and (c) the same model rolled out as N copies (the largest N) by
+  mujoco.rollout on as many threads as the Rust batch. MuJoCo simulates a different robot; it is the
+  speed RL users measure simulators against.
+* at the largest N, each SIMD lane width this CPU has (hopper_env.set_lane_width: 1 =
+  one system at a time, 4 = AVX2, 8 = AVX-512); the results are bit-identical at
+  every width, only the speed differs.
 """
 
 from __future__ import annotations
@@ -48,7 +52,8 @@ def timed(fn, min_time: float) -> float:
             return elapsed / calls
 
 
-def bench_rust(n: int, threads: int, sim_time: float, min_time: float) -> float:
+def bench_rust(n: int, threads: int, sim_time: float, min_time: float, lanes: int) -> float:
+    hopper_env.set_lane_width(lanes)
     sim = hopper_env.Simulator(n, num_threads=threads)
     s, tau_d = crouched_start(n)
     substeps = round(sim_time / DT)
@@ -58,7 +63,10 @@ def bench_rust(n: int, threads: int, sim_time: float, min_time: float) -> float:
         sim.set_state(s)
         sim.step(tau, substeps)
 
-    return timed(run, min_time)
+    try:
+        return timed(run, min_time)
+    finally:
+        hopper_env.set_lane_width(8)
 
 
 def bench_numpy(n: int, sim_time: float, min_time: float) -> float:
@@ -111,6 +119,35 @@ def bench_mujoco(min_time: float) -> tuple[float, float] | None:
     return per_call / nstep, model.opt.timestep
 
 
+def bench_rollout(n: int, threads: int, min_time: float) -> float | None:
+    """Simulated seconds per wall second of n copies of MuJoCo's Hopper-v5 rolled out
+    by mujoco.rollout on `threads` threads (summed over the copies)."""
+    try:
+        import gymnasium
+        import mujoco
+        from mujoco import rollout
+    except ImportError:
+        return None
+    xml = os.path.join(os.path.dirname(gymnasium.__file__), "envs/mujoco/assets/hopper.xml")
+    model = mujoco.MjModel.from_xml_path(xml)
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    s0 = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, datas[0], s0, spec)
+    nstep = 100
+    init = np.tile(s0, (n, 1))
+    control = np.full((n, nstep, model.nu), 0.1)
+    state = np.empty((n, nstep, s0.size))
+    sensordata = np.empty((n, nstep, model.nsensordata))
+
+    def run() -> None:
+        rollout.rollout(
+            model, datas, init, control, state=state, sensordata=sensordata, persistent_pool=threads > 1
+        )
+
+    return n * nstep * model.opt.timestep / timed(run, min_time)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--min-time", type=float, default=1.0, help="seconds of timing per case")
@@ -130,10 +167,20 @@ def main() -> None:
             f"MuJoCo Hopper-v5 (mj_step, 1 thread): {1 / per_step:,.0f} steps/s x "
             f"{mj_dt * 1e3:g} ms = {mj_rate:,.0f} simulated s per wall s"
         )
+    largest = max(args.sizes)
+    rollouts = {t: bench_rollout(largest, t, args.min_time) for t in (1, 2)}
+    for t, r in rollouts.items():
+        if r is not None:
+            print(
+                f"MuJoCo Hopper-v5, {largest} copies by mujoco.rollout on {t} thread(s): "
+                f"{r:,.0f} simulated s per wall s"
+            )
+    widest = hopper_env.lane_width()
+    print(f"SIMD lanes on this CPU: {widest}")
     print()
     head = (
-        f"{'N':>5} {'threads':>7} {'sim-s/s':>12} {'substeps/s':>14} "
-        f"{'numpy sim-s/s':>14} {'x numpy':>8} {'x mujoco':>9}"
+        f"{'N':>5} {'threads':>7} {'lanes':>5} {'sim-s/s':>12} {'substeps/s':>14} "
+        f"{'numpy sim-s/s':>14} {'x numpy':>8} {'x mj_step':>9} {'x rollout':>9}"
     )
     print(head)
     print("-" * len(head))
@@ -142,12 +189,17 @@ def main() -> None:
         sim_time = max(0.05, min(2.0, 64 / n))
         np_per_call = bench_numpy(n, min(sim_time, 0.05), args.min_time)
         np_rate = n * min(sim_time, 0.05) / np_per_call
-        for threads in (1, 2):
-            per_call = bench_rust(n, threads, sim_time, args.min_time)
+        cases = [(1, widest), (2, widest)]
+        if n == largest:
+            cases = [(1, w) for w in (1, 4, 8) if w < widest] + cases
+        for threads, lanes in cases:
+            per_call = bench_rust(n, threads, sim_time, args.min_time, lanes)
             rate = n * sim_time / per_call
+            r = rollouts.get(threads) if n == largest else None
+            x_rollout = f"{rate / r:>9.1f}" if r else f"{'':>9}"
             print(
-                f"{n:>5} {threads:>7} {rate:>12,.0f} {rate / DT:>14,.0f} "
-                f"{np_rate:>14,.1f} {rate / np_rate:>8.1f} {rate / mj_rate:>9.2f}"
+                f"{n:>5} {threads:>7} {lanes:>5} {rate:>12,.0f} {rate / DT:>14,.0f} "
+                f"{np_rate:>14,.1f} {rate / np_rate:>8.1f} {rate / mj_rate:>9.2f} {x_rollout}"
             )
 
 

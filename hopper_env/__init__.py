@@ -27,8 +27,10 @@ from hopper_env._core import (
     balance_gains,
     balanced_q1,
     foot_path,
+    lane_width,
     plan_hop,
     rest_state,
+    set_lane_width,
     sine_reference,
 )
 
@@ -63,7 +65,9 @@ __all__ = [
     "balance_gains",
     "balanced_q1",
     "foot_path",
+    "lane_width",
     "plan_hop",
     "rest_state",
+    "set_lane_width",
     "sine_reference",
 ]

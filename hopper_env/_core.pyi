@@ -26,8 +26,10 @@ __all__ = [
     "balance_gains",
     "balanced_q1",
     "foot_path",
+    "lane_width",
     "plan_hop",
     "rest_state",
+    "set_lane_width",
     "sine_reference",
 ]
 
@@ -278,6 +280,15 @@ def balance_error(states: npt.NDArray[np.float64], q2d: float, params: Params | 
     float; (N, 8) or (N, 9): an array of N) against the balanced configuration with knee
     angle `q2d` [rad]. The tasks' recovery and rebalance and the planner's landings use
     this norm. Raises ValueError for any other shape."""
+
+def lane_width() -> int:
+    """Lanes the core steps systems in: the widest this CPU has (8 with AVX-512, 4 with
+    AVX2, else 1), at most the width set by `set_lane_width`."""
+
+def set_lane_width(width: int) -> None:
+    """Steps systems in at most `width` lanes (1, 4 or 8) from now on, in the whole process.
+    Results are bit-identical at every width: this is for benchmarks and tests that
+    compare the widths on one machine. Raises ValueError for any other width."""
 
 def balanced_q1(q2: float, params: Params | None = None) -> float:
     """The `q1` [rad] that balances knee angle `q2` [rad] (X = 0, eq 8), with the CoM above the foot."""

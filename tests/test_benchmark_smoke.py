@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import hopper_env
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -27,8 +29,18 @@ def test_bench_simulator_smoke() -> None:
     assert match is not None, out
     assert float(match.group(1)) < 1e-10, out
     rows = [line.split() for line in out.splitlines() if re.match(r"\s+\d+\s+[12]\s", line)]
-    assert [(r[0], r[1]) for r in rows] == [("1", "1"), ("1", "2"), ("8", "1"), ("8", "2")], out
-    assert all(float(r[2].replace(",", "")) > 0 for r in rows)
+    # (N, threads, lanes): the widest lanes everywhere, and each narrower width at the largest N.
+    widest = hopper_env.lane_width()
+    narrower = [("8", "1", str(w)) for w in (1, 4, 8) if w < widest]
+    expected = [
+        ("1", "1", str(widest)),
+        ("1", "2", str(widest)),
+        *narrower,
+        ("8", "1", str(widest)),
+        ("8", "2", str(widest)),
+    ]
+    assert [tuple(r[:3]) for r in rows] == expected, out
+    assert all(float(r[3].replace(",", "")) > 0 for r in rows)
 
 
 def test_bench_envs_smoke() -> None:

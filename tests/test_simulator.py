@@ -257,3 +257,34 @@ def test_the_gil_is_released_while_stepping() -> None:
     assert elapsed > 0.05
     # With the GIL held the main thread would not run until the step ended.
     assert ticks > 1000, f"main thread ran only {ticks} iterations in {elapsed:.2f} s"
+
+
+def test_every_lane_width_gives_the_same_bits() -> None:
+    """The batch steps systems in SIMD lanes; every width gives the same results, bit
+    for bit (hard drops for the stability guard's splits, a partial last group)."""
+    n = 37
+    s = np.tile(hopper_env.rest_state(-1.0), (n, 1))
+    s[::5, 1], s[::5, 5] = 0.05, -3.5  # drops
+    s[:, 6] = np.linspace(-1.0, 1.0, n)
+    tau = np.linspace(-80.0, 80.0, n)
+    states = []
+    try:
+        for width in (1, 4, 8):
+            hopper_env.set_lane_width(width)
+            sim = Simulator(n, num_threads=2)
+            sim.set_state(s)
+            for k in range(60):
+                sim.step(tau * math.cos(0.1 * k), 25)
+            states.append(sim.get_state())
+    finally:
+        hopper_env.set_lane_width(8)
+    for other in states[1:]:
+        assert np.array_equal(states[0].view(np.uint64), other.view(np.uint64))
+
+
+@pytest.mark.parametrize("width", [0, 2, 3, 16, -1])
+def test_set_lane_width_rejects_other_widths(width: int) -> None:
+    before = hopper_env.lane_width()
+    with pytest.raises(ValueError, match="width must be"):
+        hopper_env.set_lane_width(width)
+    assert hopper_env.lane_width() == before

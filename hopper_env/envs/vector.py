@@ -12,6 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from hopper_env._core import TaskBatch
 from hopper_env.envs.core import (
+    BOOL_METRICS,
     I64_MAX,
     METRICS,
     REWARD_TERMS,
@@ -27,7 +28,6 @@ from hopper_env.envs.core import (
     check_seed,
     check_states,
     check_targets,
-    metric_value,
     observation_space,
     reject_masked,
 )
@@ -109,6 +109,7 @@ class HopperVectorEnv(Snapshots, VectorEnv):
             self.num_envs, self.task, dict(options), num_threads=num_threads, version=self.version
         )
         self._buf = Buffers(self.num_envs, self._task.obs_dim)
+
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         # Gymnasium's own vector envs have the attribute as well as the metadata key.
         self.autoreset_mode = mode
@@ -195,21 +196,23 @@ class HopperVectorEnv(Snapshots, VectorEnv):
         b.actions[:] = check_actions(actions, self.num_envs)
         b.step(self._task, self._same_step)
         self._ended |= b.ended
-        infos: dict[str, Any] = {}
+        # One copy per buffer, the info entries views into it (a copy per column cost more
+        # than the Python side of a step at N = 256).
+        terms = b.terms.T.copy()
         every = np.ones(self.num_envs, bool)
-        for j, k in enumerate(REWARD_TERMS):
-            infos[k], infos[f"_{k}"] = b.terms[:, j].copy(), every
+        infos: dict[str, Any] = {k: terms[j] for j, k in enumerate(REWARD_TERMS)}
+        infos.update({f"_{k}": every for k in REWARD_TERMS})
         infos["diverged"], infos["_diverged"] = b.diverged.copy(), every
         if b.ended.any():
             ended = b.ended.copy()
+            cols = b.metrics.T.copy()
+            # Where a metric does not apply or was not reached: 0, masked out (no NaN).
+            reached = ended & ~np.isnan(cols)
+            cols[~reached] = 0.0
             episode: dict[str, Any] = {}
             for j, k in enumerate(METRICS):
-                col = b.metrics[:, j].copy()
-                # Where a metric does not apply or was not reached: 0, masked out (no NaN).
-                reached = ended & ~np.isnan(col)
-                col[~reached] = 0.0
-                episode[k] = col.astype(bool) if isinstance(metric_value(k, 0.0), bool) else col
-                episode[f"_{k}"] = reached
+                episode[k] = cols[j].astype(bool) if k in BOOL_METRICS else cols[j]
+                episode[f"_{k}"] = reached[j]
             if self._same_step:
                 infos["final_obs"] = np.where(ended[:, None], b.final_obs, 0.0).astype(np.float32)
                 infos["_final_obs"] = ended

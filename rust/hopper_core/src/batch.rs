@@ -4,18 +4,19 @@
 //! else is in the batch, so results are bit-identical for any thread count and
 //! any batch size (tested).
 
-use rayon::prelude::*;
-
 use crate::error::{Error, Result};
+use crate::lanes::{self, V};
 use crate::math::Real;
 use crate::params::Model;
 use crate::snapshot;
 use crate::state::State;
-use crate::system::{check_state, SimConfig, System};
+use crate::system::{check_state, Group, SimConfig, System};
 
-/// Substeps per rayon task below which splitting costs more than it saves
-/// (one substep is ~0.1–0.3 µs, a rayon split a few µs).
-const MIN_SUBSTEPS_PER_TASK: usize = 2048;
+/// System-substeps per thread below which splitting a call costs more than it saves:
+/// one substep of one system is 60–80 ns in SIMD lanes (0.5 ms for 8192), and waking a
+/// sleeping worker took 90 µs (median) to 400 µs (p90) on the 2-core VM this was
+/// measured on (README "Performance").
+const MIN_SUBSTEPS_PER_TASK: usize = 8192;
 
 /// Memory the system can still give [bytes], where the platform says (Linux).
 fn available_memory() -> Option<u128> {
@@ -49,45 +50,70 @@ pub fn try_filled<T: Clone>(n: usize, value: T, what: &'static str) -> Result<Ve
 /// has cores, and few enough that building the pool cannot exhaust the process.
 pub const MAX_THREADS: usize = 256;
 
-/// A rayon pool of `threads` workers (`0` = all cores), or none for `1` (serial).
-pub fn thread_pool(threads: usize) -> Result<Option<rayon::ThreadPool>> {
-    if threads == 1 {
-        return Ok(None);
-    }
-    if threads > MAX_THREADS {
-        return Err(Error::InvalidConfig {
-            name: "num_threads",
-            reason: format!("must be at most {MAX_THREADS} (0 = all cores), got {threads}"),
-        });
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map(Some)
-        .map_err(|e| Error::InvalidConfig { name: "num_threads", reason: e.to_string() })
+/// The threads a batch steps on: the calling thread and `threads − 1` rayon workers
+/// (`0` = as many threads as cores; `1` = the calling thread alone, no pool).
+///
+/// The calling thread does a share of every parallel call itself. A pool that did all
+/// the work while its caller waited would, between calls, leave all its workers spinning
+/// (rayon's idle workers spin before they sleep) on the cores the caller needs for its
+/// own work, e.g. Python's side of a vector env step: measured at N = 256 on 2 cores,
+/// 2 workers made the Gymnasium vector env slower than 1 (228k vs 324k env steps/s).
+pub struct Workers {
+    pool: Option<rayon::ThreadPool>,
 }
 
-/// The rayon `min_len` for `jobs` jobs of `substeps` physics steps each on `pool`, or
-/// `None` when the batch is too small to pay for a split (or there is no pool): the
-/// one dispatch rule of the simulator batch and the task batch. Each job's arithmetic
-/// is the same either way, so results do not depend on the thread count.
-fn split_len(pool: Option<&rayon::ThreadPool>, jobs: usize, substeps: usize) -> Option<usize> {
-    (pool.is_some() && jobs * substeps >= 2 * MIN_SUBSTEPS_PER_TASK)
-        .then(|| MIN_SUBSTEPS_PER_TASK.div_ceil(substeps.max(1)))
-}
-
-/// Runs `f` on every job, on `pool` when [`split_len`] says it pays, serially otherwise.
-pub(crate) fn for_each_job<J: Send>(
-    pool: Option<&rayon::ThreadPool>,
-    jobs: Vec<J>,
-    substeps: usize,
-    f: impl Fn(J) + Send + Sync,
-) {
-    match (pool, split_len(pool, jobs.len(), substeps)) {
-        (Some(pool), Some(min_len)) => {
-            pool.install(|| jobs.into_par_iter().with_min_len(min_len).for_each(f))
+impl Workers {
+    /// `threads` threads in all (`0` = one per core).
+    pub fn new(threads: usize) -> Result<Workers> {
+        if threads > MAX_THREADS {
+            return Err(Error::InvalidConfig {
+                name: "num_threads",
+                reason: format!("must be at most {MAX_THREADS} (0 = all cores), got {threads}"),
+            });
         }
-        _ => jobs.into_iter().for_each(f),
+        let total = match threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            t => t,
+        };
+        if total <= 1 {
+            return Ok(Workers { pool: None });
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(total - 1)
+            .build()
+            .map_err(|e| Error::InvalidConfig { name: "num_threads", reason: e.to_string() })?;
+        Ok(Workers { pool: Some(pool) })
+    }
+
+    /// Threads in all, the calling thread included.
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads() + 1)
+    }
+
+    /// Runs `f` on every job; split over the threads when the jobs hold at least
+    /// 16384 system-substeps (`substeps` each), serially otherwise. The jobs are dealt
+    /// round-robin (neighbouring jobs cost alike), the calling thread keeping the first
+    /// share. Each job's arithmetic is the same either way, so results do not depend
+    /// on the thread count.
+    pub(crate) fn for_each<J: Send>(&self, jobs: Vec<J>, substeps: usize, f: impl Fn(J) + Send + Sync) {
+        let pool = match &self.pool {
+            Some(pool) if jobs.len() * substeps >= 2 * MIN_SUBSTEPS_PER_TASK => pool,
+            _ => return jobs.into_iter().for_each(f),
+        };
+        let t = self.threads();
+        let mut shares: Vec<Vec<J>> = (0..t).map(|_| Vec::with_capacity(jobs.len() / t + 1)).collect();
+        for (k, job) in jobs.into_iter().enumerate() {
+            shares[k % t].push(job);
+        }
+        let mut shares = shares.into_iter();
+        let mine = shares.next().unwrap_or_default();
+        let f = &f;
+        pool.in_place_scope(|scope| {
+            for share in shares {
+                scope.spawn(move |_| share.into_iter().for_each(f));
+            }
+            mine.into_iter().for_each(f);
+        });
     }
 }
 
@@ -95,7 +121,7 @@ pub(crate) fn for_each_job<J: Send>(
 pub struct Batch {
     config: SimConfig,
     systems: Vec<System>,
-    pool: Option<rayon::ThreadPool>,
+    workers: Workers,
 }
 
 impl Batch {
@@ -106,8 +132,8 @@ impl Batch {
         if models.is_empty() {
             return Err(Error::InvalidConfig { name: "num_systems", reason: "must be at least 1".into() });
         }
-        let pool = thread_pool(threads)?;
-        Ok(Batch { config, systems: models.into_iter().map(System::new).collect(), pool })
+        let workers = Workers::new(threads)?;
+        Ok(Batch { config, systems: models.into_iter().map(System::new).collect(), workers })
     }
 
     /// Number of systems.
@@ -131,7 +157,7 @@ impl Batch {
         for (i, s) in systems.iter().enumerate() {
             s.check(i)?;
         }
-        Ok(Batch { config, systems, pool: thread_pool(threads)? })
+        Ok(Batch { config, systems, workers: Workers::new(threads)? })
     }
 
     /// Restores [`snapshot`](Self::snapshot) bytes of a batch of the same size, keeping
@@ -158,7 +184,7 @@ impl Batch {
 
     /// Number of worker threads used for large batches.
     pub fn threads(&self) -> usize {
-        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+        self.workers.threads()
     }
 
     /// All systems.
@@ -238,18 +264,46 @@ impl Batch {
             return Err(Error::NonFinite { what: "torque", index: i, component: None });
         }
         let cfg = self.config;
-        // Zipped slices, not a job list: no allocation per call on this hot path.
-        let systems = &mut self.systems;
-        match (&self.pool, split_len(self.pool.as_ref(), systems.len(), substeps)) {
-            (Some(pool), Some(min_len)) => pool.install(|| {
-                systems
-                    .par_iter_mut()
-                    .zip(tau.par_iter())
-                    .with_min_len(min_len)
-                    .for_each(|(s, &t)| s.advance(&cfg, t, substeps))
-            }),
-            _ => systems.iter_mut().zip(tau).for_each(|(s, &t)| s.advance(&cfg, t, substeps)),
-        }
+        // Groups of one system per SIMD lane; the grouping does not change any
+        // system's arithmetic.
+        let width = crate::lanes::lane_width();
+        let jobs: Vec<_> = self.systems.chunks_mut(width).zip(tau.chunks(width)).collect();
+        self.workers.for_each(jobs, substeps * width, |(systems, tau)| {
+            crate::lanes::dispatch(AdvanceGroup { systems, tau, cfg: &cfg, substeps })
+        });
         Ok(())
+    }
+}
+
+/// One group of systems advanced in the lanes of the instruction set [`lanes::dispatch`] picked.
+struct AdvanceGroup<'a> {
+    systems: &'a mut [System],
+    tau: &'a [Real],
+    cfg: &'a SimConfig,
+    substeps: usize,
+}
+
+impl lanes::WithLanes for AdvanceGroup<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_lanes<S: pulp::Simd>(self, simd: S) {
+        let systems = self.systems;
+        // A group costs about as much as 2 systems stepped alone whatever its size: a
+        // group this small is cheaper one system at a time (the same results either way).
+        let width = S::F64_LANES;
+        if width == 1 || systems.len() * 4 <= width {
+            for (sys, &tau) in systems.iter_mut().zip(self.tau) {
+                sys.advance(self.cfg, tau, self.substeps);
+            }
+            return;
+        }
+        // The chunk was cut for the widest lanes; narrower ones take it in parts.
+        for (systems, tau) in systems.chunks_mut(width).zip(self.tau.chunks(width)) {
+            let mut g = Group::load(V::splat_with(simd, 0.0), systems.len(), |i| &systems[i]);
+            g.advance(self.cfg, tau, self.substeps);
+            for (i, sys) in systems.iter_mut().enumerate() {
+                g.store_lane(i, sys);
+            }
+        }
     }
 }

@@ -17,6 +17,7 @@ pub mod controller;
 pub mod dynamics;
 pub mod error;
 pub mod integrator;
+pub mod lanes;
 pub mod math;
 pub mod measure;
 pub mod params;

@@ -51,6 +51,17 @@ pub struct HopTracker {
     pub rebalanced: Option<Real>,
 }
 
+/// What [`HopTracker::record`] reads of the states before and after one physics step.
+#[derive(Debug, Clone, Copy)]
+pub struct StepEnds {
+    /// Foot x before the step \[m\].
+    pub before_x: Real,
+    /// Foot velocity `(ẋ, ẏ)` before the step [m/s].
+    pub before_v: (Real, Real),
+    /// Foot x after the step \[m\].
+    pub after_x: Real,
+}
+
 impl HopTracker {
     /// Records one physics step at time `t`, from `before` (in contact: `was_contact`)
     /// to `after` with contact `c`, on model `m`.
@@ -63,8 +74,33 @@ impl HopTracker {
         after: &State,
         c: &Contact,
     ) {
+        let ends = StepEnds {
+            before_x: before[state::X],
+            before_v: (before[state::VX], before[state::VY]),
+            after_x: after[state::X],
+        };
+        self.record(t, &ends, was_contact, c, || com_offset(m, after)[0]);
+    }
+
+    /// Whether a step with these contacts can change the tracker: it slipped, or the
+    /// contact began or ended (the other steps are no-ops of [`HopTracker::substep`]).
+    #[inline]
+    pub fn step_matters(was_contact: bool, c: &Contact) -> bool {
+        c.slipping || was_contact != c.in_contact
+    }
+
+    /// [`HopTracker::substep`] from what it reads of the two states; `touchdown_x` is
+    /// the CoM offset X after the step, asked for at a touchdown only.
+    pub fn record(
+        &mut self,
+        t: Real,
+        ends: &StepEnds,
+        was_contact: bool,
+        c: &Contact,
+        touchdown_x: impl FnOnce() -> Real,
+    ) {
         if c.slipping {
-            let dx = (after[state::X] - before[state::X]).abs();
+            let dx = (ends.after_x - ends.before_x).abs();
             if self.touchdown.is_some() {
                 self.slip_landing += dx;
             } else {
@@ -82,9 +118,9 @@ impl HopTracker {
                 if t - a >= MIN_FLIGHT {
                     self.liftoff = Some(a);
                     self.touchdown = Some(t);
-                    self.x_touchdown = after[state::X];
-                    self.touchdown_x = com_offset(m, after)[0];
-                    self.touchdown_velocity = (before[state::VX], before[state::VY]);
+                    self.x_touchdown = ends.after_x;
+                    self.touchdown_x = touchdown_x();
+                    self.touchdown_velocity = ends.before_v;
                 }
             }
         }

@@ -181,6 +181,104 @@ pub struct Model {
     pub c5: Real,
 }
 
+/// The ground's parameters (eq 7) in lanes: one system's (`T = f64`) or one per lane.
+#[derive(Debug, Clone, Copy)]
+pub struct GroundLanes<T> {
+    /// [`Params::kn`].
+    pub kn: T,
+    /// [`Params::dn`].
+    pub dn: T,
+    /// [`Params::kt`].
+    pub kt: T,
+    /// [`Params::dt`].
+    pub dt: T,
+    /// [`Params::mu`].
+    pub mu: T,
+}
+
+impl GroundLanes<Real> {
+    /// One system's ground.
+    #[inline(always)]
+    pub fn of(p: &Params) -> GroundLanes<Real> {
+        GroundLanes { kn: p.kn, dn: p.dn, kt: p.kt, dt: p.dt, mu: p.mu }
+    }
+}
+
+/// The constants the physics reads from a [`Model`], in lanes: one system's
+/// (`T = f64`, [`ModelLanes::of`]) or one system's per lane of a group ([`ModelLanes::gather`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ModelLanes<T> {
+    /// [`Model::c`].
+    pub c: T,
+    /// [`Model::c1`].
+    pub c1: T,
+    /// [`Model::c2`].
+    pub c2: T,
+    /// [`Model::c3`].
+    pub c3: T,
+    /// [`Model::c4`].
+    pub c4: T,
+    /// [`Model::c5`].
+    pub c5: T,
+    /// Gravity [m/s²].
+    pub g: T,
+    /// The ground's constants (eq 7).
+    pub ground: GroundLanes<T>,
+    /// The lower link's mass \[kg\] and CoM offset \[m\] (the integrator's bound on the
+    /// foot's effective mass).
+    pub m1: T,
+    /// See [`ModelLanes::m1`].
+    pub lc1: T,
+}
+
+impl ModelLanes<Real> {
+    /// One system's constants.
+    #[inline(always)]
+    pub fn of(m: &Model) -> ModelLanes<Real> {
+        let p = &m.params;
+        ModelLanes {
+            c: m.c,
+            c1: m.c1,
+            c2: m.c2,
+            c3: m.c3,
+            c4: m.c4,
+            c5: m.c5,
+            g: p.g,
+            ground: GroundLanes::of(p),
+            m1: p.m1,
+            lc1: p.lc1,
+        }
+    }
+}
+
+impl<T: crate::lanes::Lane> ModelLanes<T> {
+    /// Lane `i` holds `model(i)`'s constants (`unit` only supplies the lane type).
+    #[inline(always)]
+    pub fn gather<'a>(unit: T, model: impl Fn(usize) -> &'a Model) -> ModelLanes<T> {
+        let ms: [ModelLanes<Real>; crate::lanes::MAX_LANES] =
+            crate::lanes::each(|i| ModelLanes::of(model(i)));
+        let field = |f: fn(&ModelLanes<Real>) -> Real| unit.with_lanes_of(&crate::lanes::each(|i| f(&ms[i])));
+        ModelLanes {
+            c: field(|m| m.c),
+            c1: field(|m| m.c1),
+            c2: field(|m| m.c2),
+            c3: field(|m| m.c3),
+            c4: field(|m| m.c4),
+            c5: field(|m| m.c5),
+            g: field(|m| m.g),
+            ground: GroundLanes {
+                kn: field(|m| m.ground.kn),
+                dn: field(|m| m.ground.dn),
+                kt: field(|m| m.ground.kt),
+                dt: field(|m| m.ground.dt),
+                mu: field(|m| m.ground.mu),
+            },
+            m1: field(|m| m.m1),
+            lc1: field(|m| m.lc1),
+        }
+    }
+}
+
 impl Model {
     /// Validates `params` and derives the inertia constants.
     pub fn new(params: Params) -> Result<Model> {

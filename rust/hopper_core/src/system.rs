@@ -1,10 +1,12 @@
 //! One hopper: its model, state, last contact evaluation and health.
 
-use crate::contact::{contact, Contact};
+use crate::contact::{contact, contact_lanes, elastic_energy_lanes, Contact, ContactLanes};
+use crate::dynamics::{kinetic_energy_lanes, potential_energy_lanes, Trig};
 use crate::error::{Error, Result};
-use crate::integrator;
+use crate::integrator::{self, StateLanes};
+use crate::lanes::{self, each, Lane, MAX_LANES};
 use crate::math::Real;
-use crate::params::Model;
+use crate::params::{Model, ModelLanes};
 use crate::state::{self, State};
 use serde::{Deserialize, Serialize};
 
@@ -205,34 +207,172 @@ impl System {
     /// flags the system and is not taken; at the end, energy above the budget (the
     /// start energy plus the knee's work `τ Δq2`) flags it as unstable.
     pub fn advance(&mut self, cfg: &SimConfig, tau: Real, substeps: usize) {
-        if self.diverged.is_some() {
+        let mut g = Group::load(0.0, 1, |_| &*self);
+        g.advance(cfg, &[tau], substeps);
+        g.store_lane(0, self);
+    }
+}
+
+/// Up to [`Lane::LANES`] systems advanced together, one per lane, each exactly as
+/// [`System::advance`] would advance it alone (the same operations on its lane; the
+/// per-lane decisions, divergence and splits, are the same functions of its state).
+pub struct Group<T: Lane> {
+    model: ModelLanes<T>,
+    state: StateLanes<T>,
+    contact: ContactLanes<T>,
+    budget: T,
+    diverged: [Option<Divergence>; MAX_LANES],
+    len: usize,
+    /// The trigonometric terms of `state`, once computed (the energy check's are the
+    /// next step's first).
+    trig: Option<Trig<T>>,
+}
+
+impl<T: Lane> Group<T> {
+    /// The models and states of `len` systems in lanes, lane `i` from `system(i)`
+    /// (`unit` only supplies the lane type); at most [`Lane::LANES`] systems, the lanes
+    /// past them repeat the last one.
+    #[inline(always)]
+    pub fn load<'a>(unit: T, len: usize, system: impl Fn(usize) -> &'a System) -> Group<T> {
+        let len = len.clamp(1, T::LANES);
+        let pick = |i: usize| system(i.min(len - 1));
+        let lanes = |f: &dyn Fn(&System) -> Real| unit.with_lanes_of(&each(|i| f(pick(i))));
+        let state = each(|c| lanes(&|s| s.state[c]));
+        let model = ModelLanes::gather(unit, |i| &pick(i).model);
+        let contact = contact_lanes(
+            &model.ground,
+            state[state::Y],
+            state[state::VX],
+            state[state::VY],
+            state[state::U],
+        );
+        Group {
+            model,
+            state,
+            contact,
+            budget: lanes(&|s| s.energy_budget),
+            diverged: each(|i| if i < len { pick(i).diverged } else { None }),
+            len,
+            trig: None,
+        }
+    }
+
+    /// Lane `i`'s state.
+    #[inline(always)]
+    pub fn state(&self, i: usize) -> State {
+        State::from(each(|c| self.state[c].to_array()[i]))
+    }
+
+    /// State component `c` of every lane.
+    #[inline(always)]
+    pub fn component(&self, c: usize) -> [Real; MAX_LANES] {
+        self.state[c].to_array()
+    }
+
+    /// The lanes' states, component by component.
+    #[inline(always)]
+    pub fn states(&self) -> [[Real; MAX_LANES]; state::DIM] {
+        self.state.map(|v| v.to_array())
+    }
+
+    /// The lanes' contacts.
+    #[inline(always)]
+    pub fn contacts(&self) -> [Contact; MAX_LANES] {
+        let c = &self.contact;
+        let (fx, fy, u_dot) = (c.fx.to_array(), c.fy.to_array(), c.u_dot.to_array());
+        let (inc, slip) = (T::mask_to_array(c.in_contact), T::mask_to_array(c.slipping));
+        each(|i| Contact { fx: fx[i], fy: fy[i], u_dot: u_dot[i], in_contact: inc[i], slipping: slip[i] })
+    }
+
+    /// Whether lane `i` has diverged.
+    pub fn diverged(&self, i: usize) -> bool {
+        self.diverged[i].is_some()
+    }
+
+    /// [`System::advance`] for every lane, lane `i` with torque `tau[i]`.
+    #[inline(always)]
+    pub fn advance(&mut self, cfg: &SimConfig, tau: &[Real], substeps: usize) {
+        let live: [bool; MAX_LANES] = each(|i| i < self.len && self.diverged[i].is_none());
+        if !live.iter().any(|&l| l) {
             return;
         }
+        let unit = self.budget;
+        let tau = unit.with_lanes_of(&each(|i| tau[i.min(self.len - 1)]));
+        let started = lanes::mask_from(unit, &live);
+        let mut going = live;
+        let mut going_mask = started;
         let q2_start = self.state[state::Q2];
+        let s = &mut self.state;
+        let mut cached = self.trig.take();
         for _ in 0..substeps {
-            let (next, stable) = integrator::step_checked(&self.model, &self.state, tau, cfg.dt);
-            if let Some(c) = state::out_of_bounds(&next) {
-                self.diverged =
-                    Some(if next[c].is_finite() { Divergence::OutOfBounds } else { Divergence::NonFinite });
+            let t = match cached.take() {
+                Some(t) => t,
+                None => Trig::new(s[state::Q1], s[state::Q2]),
+            };
+            let wanted = integrator::split_lanes(&self.model, s, &t, cfg.dt);
+            let n = wanted.map(|w| w.min(integrator::MAX_SPLIT));
+            let next = integrator::step_split_lanes(&self.model, s, &t, tau, cfg.dt, &n);
+            // Out of bounds (NaN included), too deep, or beyond the guard's reach.
+            let mut bad = unit.splat(cfg.max_penetration).lt(-next[state::Y]);
+            for (c, b) in state::BOUNDS.iter().enumerate() {
+                bad = T::or(bad, T::not(next[c].abs().le(unit.splat(*b))));
+            }
+            let unstable: [bool; MAX_LANES] = each(|i| wanted[i] > integrator::MAX_SPLIT);
+            if T::any(T::and(bad, going_mask)) || (0..T::LANES).any(|i| going[i] && unstable[i]) {
+                let bad = T::mask_to_array(bad);
+                for i in 0..self.len {
+                    if !(going[i] && (bad[i] || unstable[i])) {
+                        continue;
+                    }
+                    let x = State::from(each(|c| next[c].to_array()[i]));
+                    self.diverged[i] = Some(if let Some(c) = state::out_of_bounds(&x) {
+                        if x[c].is_finite() {
+                            Divergence::OutOfBounds
+                        } else {
+                            Divergence::NonFinite
+                        }
+                    } else if unstable[i] {
+                        Divergence::Unstable
+                    } else {
+                        Divergence::Penetration
+                    });
+                    going[i] = false;
+                }
+                going_mask = lanes::mask_from(unit, &going);
+            }
+            for c in 0..state::DIM {
+                s[c] = T::select(going_mask, next[c], s[c]);
+            }
+            if !going.iter().any(|&g| g) {
                 break;
             }
-            if !stable {
-                self.diverged = Some(Divergence::Unstable);
-                break;
-            }
-            if -next[state::Y] > cfg.max_penetration {
-                self.diverged = Some(Divergence::Penetration);
-                break;
-            }
-            self.state = next;
         }
-        self.refresh();
+        self.contact =
+            contact_lanes(&self.model.ground, s[state::Y], s[state::VX], s[state::VY], s[state::U]);
         // Constant torque on q2: its work over the call is exactly τ Δq2.
-        self.energy_budget += (tau * (self.state[state::Q2] - q2_start)).max(0.0);
-        let e = self.total_energy();
-        if self.diverged.is_none() && e > self.energy_budget * (1.0 + ENERGY_SLACK_REL) + ENERGY_SLACK {
-            self.diverged = Some(Divergence::Unstable);
+        let work = tau * (s[state::Q2] - q2_start);
+        let zero = unit.splat(0.0);
+        self.budget = T::select(started, self.budget + T::select(zero.lt(work), work, zero), self.budget);
+        let t = Trig::new(s[state::Q1], s[state::Q2]);
+        self.trig = Some(t);
+        let e = kinetic_energy_lanes(&self.model, &t, s)
+            + potential_energy_lanes(&self.model, &t, s[state::Y])
+            + elastic_energy_lanes(&self.model.ground, s[state::Y], s[state::U]);
+        let over = T::mask_to_array((self.budget * (1.0 + ENERGY_SLACK_REL) + ENERGY_SLACK).lt(e));
+        for i in 0..self.len {
+            if live[i] && over[i] && self.diverged[i].is_none() {
+                self.diverged[i] = Some(Divergence::Unstable);
+            }
         }
+    }
+
+    /// Writes lane `i` back into its system (the one [`Group::load`] read it from).
+    #[inline(always)]
+    pub fn store_lane(&self, i: usize, sys: &mut System) {
+        sys.state = self.state(i);
+        sys.contact = self.contacts()[i];
+        sys.energy_budget = self.budget.to_array()[i];
+        sys.diverged = self.diverged[i];
     }
 }
 

@@ -154,3 +154,62 @@ fn invalid_configs_are_rejected() {
     }
     assert!(Batch::new(vec![], SimConfig::default(), 1).is_err());
 }
+
+/// A system's state, contact forces (as bits) and divergence.
+type Outcome = (State, [u64; 3], Option<Divergence>);
+
+/// Every system's outcome after 120 calls, with lanes at most `width` wide: drops hard
+/// enough for the stability guard to split steps, one system that diverges, a batch
+/// size that leaves a partial group; and how many system-steps needed a split.
+fn run_at_width(width: usize, threads: usize) -> (Vec<Outcome>, usize) {
+    hopper_core::lanes::limit_width(width);
+    let n = 37;
+    let (models, mut states) = starts(n);
+    for (i, s) in states.iter_mut().enumerate().filter(|(i, _)| i % 5 == 0) {
+        s[state::Y] = 0.05;
+        s[state::VY] = -3.0 - 0.1 * i as Real;
+    }
+    states[11][state::Y] = 0.0;
+    states[11][state::VY] = -500.0;
+    let mut b = Batch::new(models, SimConfig::default(), threads).unwrap();
+    b.set_states(&(0..n).collect::<Vec<_>>(), &states).unwrap();
+    let mut split = 0;
+    for k in 0..120 {
+        let tau = torques(&b, k);
+        // Some calls with enough work for the threads to split them (37 × 460 substeps).
+        b.step(&tau, if k % 10 == 0 { 460 } else { 1 + k % 9 }).unwrap();
+        split += b
+            .systems()
+            .iter()
+            .filter(|s| s.diverged().is_none())
+            .filter(|s| hopper_core::integrator::split_count(&s.model, s.state(), 2.5e-4) > 1)
+            .count();
+    }
+    hopper_core::lanes::limit_width(hopper_core::lanes::MAX_LANES);
+    let out = b
+        .systems()
+        .iter()
+        .map(|s| {
+            let c = s.contact();
+            (*s.state(), [c.fx.to_bits(), c.fy.to_bits(), c.u_dot.to_bits()], s.diverged())
+        })
+        .collect();
+    (out, split)
+}
+
+#[test]
+fn every_lane_width_gives_the_same_bits() {
+    let (one, split) = run_at_width(1, 1);
+    assert!(split > 0, "no step needed the stability guard's split");
+    assert_eq!(one[11].2, Some(Divergence::Penetration));
+    for (width, threads) in [(4, 1), (8, 1), (8, 2)] {
+        let (other, _) = run_at_width(width, threads);
+        for (i, (a, b)) in one.iter().zip(&other).enumerate() {
+            let same = a.0.iter().zip(b.0.iter()).all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(
+                same && a.1 == b.1 && a.2 == b.2,
+                "system {i} differs at {width} lanes, {threads} threads"
+            );
+        }
+    }
+}

@@ -225,3 +225,50 @@ fn versions_set_the_observation_size_and_reset_checks_it() {
     assert_eq!(bufs.obs[observation::Q1_ERROR], (s[state::Q1] - q1d) as f32);
     assert_eq!(bufs.obs[observation::Q2_ERROR], (s[state::Q2] - q2d) as f32);
 }
+
+/// Every output of `steps` steps of `n` envs with lanes at most `width` wide, as bits.
+fn task_bits(cfg: TaskConfig, mode: Autoreset, width: usize, threads: usize) -> Vec<u64> {
+    hopper_core::lanes::limit_width(width);
+    // 205 envs × 80 substeps: enough work per call for the threads to split it.
+    let n = 205;
+    let cfg = TaskConfig { control_period: 0.02, ..cfg };
+    let mut b = EnvBatch::new(n, cfg, threads).unwrap();
+    let d = b.config().obs_dim();
+    let mut bufs = OwnedStepBuffers::new(n, d).unwrap();
+    for i in 0..n {
+        b.reset(i, Some(100 + i as u64), None, None, &mut bufs.obs[i * d..(i + 1) * d]).unwrap();
+    }
+    let mut bits = Vec::new();
+    for k in 0..150 {
+        let a: Vec<Real> = (0..n).map(|i| (0.37 * (k * n + i) as Real).sin() * 0.4).collect();
+        b.step(&a, mode, &mut bufs.view()).unwrap();
+        bits.extend(bufs.obs.iter().map(|x| x.to_bits() as u64));
+        bits.extend(bufs.reward.iter().chain(bufs.metrics.iter()).map(|x| x.to_bits()));
+        bits.extend(bufs.ended.iter().chain(bufs.diverged.iter()).map(|&x| x as u64));
+    }
+    hopper_core::lanes::limit_width(hopper_core::lanes::MAX_LANES);
+    bits
+}
+
+#[test]
+fn every_lane_width_gives_the_same_episodes() {
+    let balance = TaskConfig {
+        mu_range: (0.2, 0.8),
+        mass_factor: (0.8, 1.2),
+        noise_pos: 0.002,
+        push_rate: 1.0,
+        episode_length: 1.0,
+        ..TaskConfig::balance()
+    };
+    let hop = TaskConfig { mu_range: (0.3, 0.8), episode_length: 2.0, ..TaskConfig::hop() };
+    for (cfg, mode) in [(balance, Autoreset::NextStep), (hop, Autoreset::SameStep)] {
+        let one = task_bits(cfg, mode, 1, 1);
+        for (width, threads) in [(4, 1), (8, 1), (8, 2)] {
+            assert!(
+                one == task_bits(cfg, mode, width, threads),
+                "{:?} differs at {width} lanes, {threads} threads",
+                cfg.kind
+            );
+        }
+    }
+}

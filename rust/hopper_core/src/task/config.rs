@@ -180,6 +180,11 @@ impl TaskConfig {
         super::observation::dim(self.kind, self.version)
     }
 
+    /// The physics settings of this task's simulation (its step, the default divergence bound).
+    pub fn sim(&self) -> crate::system::SimConfig {
+        crate::system::SimConfig { dt: self.dt, ..crate::system::SimConfig::default() }
+    }
+
     /// Physics steps per control period.
     pub fn substeps(&self) -> usize {
         (self.control_period / self.dt).round() as usize

@@ -6,12 +6,14 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::controller::balance::{balance_error, balanced_q1};
+use crate::dynamics::com_offset;
 use crate::error::{Error, Result};
+use crate::lanes::{each, Lane, MAX_LANES};
 use crate::math::Real;
-use crate::measure::{fallen, HopTracker, HOP_TOLERANCE};
+use crate::measure::{fallen, HopTracker, StepEnds, HOP_TOLERANCE};
 use crate::params::Model;
 use crate::state::{self, State};
-use crate::system::{SimConfig, System};
+use crate::system::{Group, System};
 
 use super::config::{TaskConfig, TaskKind};
 use super::observation::{self, SensorNoise};
@@ -195,10 +197,17 @@ impl Env {
     /// torque limit): a push if one is due, the physics steps, then the episode's
     /// bookkeeping, reward and termination.
     pub fn step(&mut self, cfg: &TaskConfig, action: Real) -> StepOutcome {
+        let begun = self.begin_step(cfg, action);
+        self.physics(cfg, begun.tau, begun.t0);
+        self.finish_step(cfg, &begun)
+    }
+
+    /// The part of [`Env::step`] before the physics: the action clipped and scaled, and
+    /// a push if one is due.
+    pub fn begin_step(&mut self, cfg: &TaskConfig, action: Real) -> Begun {
         let a = action.clamp(-1.0, 1.0);
         let tau = a * cfg.torque_limit;
-        let h = cfg.control_period;
-        let t0 = self.ep.steps as Real * h;
+        let t0 = self.ep.steps as Real * cfg.control_period;
         let q2_before = self.sys.state()[state::Q2];
         // A push lands at the first control step at or after its time.
         if t0 >= self.ep.next_push {
@@ -207,7 +216,14 @@ impl Env {
             self.sys.apply_push(sign * mag);
             self.ep.next_push = next_push_time(cfg, &mut self.rng, t0);
         }
-        self.physics(cfg, tau, t0);
+        Begun { a, tau, t0, q2_before }
+    }
+
+    /// The part of [`Env::step`] after the physics: the episode's bookkeeping, reward
+    /// and termination.
+    pub fn finish_step(&mut self, cfg: &TaskConfig, begun: &Begun) -> StepOutcome {
+        let Begun { a, tau, q2_before, .. } = *begun;
+        let h = cfg.control_period;
         let ep = &mut self.ep;
         ep.steps += 1;
         let t = ep.steps as Real * h;
@@ -258,7 +274,7 @@ impl Env {
     /// The physics steps of one control period from time `t0`, each recorded by the
     /// hop tracker; stops at a divergence.
     fn physics(&mut self, cfg: &TaskConfig, tau: Real, t0: Real) {
-        let sim = SimConfig { dt: cfg.dt, ..SimConfig::default() };
+        let sim = cfg.sim();
         for j in 0..cfg.substeps() {
             let now = t0 + (j + 1) as Real * cfg.dt;
             let before = *self.sys.state();
@@ -270,6 +286,62 @@ impl Env {
             let m = self.sys.model;
             self.ep.hop.substep(&m, now, &before, was_contact, self.sys.state(), self.sys.contact());
         }
+    }
+}
+
+/// What [`Env::begin_step`] decided, for the physics and [`Env::finish_step`].
+#[derive(Debug, Clone, Copy)]
+pub struct Begun {
+    /// The action, clipped to [−1, 1].
+    pub a: Real,
+    /// The knee torque \[N m\].
+    pub tau: Real,
+    /// The time at the start of the control period \[s\].
+    pub t0: Real,
+    /// `q2` at the start of the control period (after a push) \[rad\].
+    pub q2_before: Real,
+}
+
+/// The physics of [`Env::step`] for up to [`Lane::LANES`] environments at once, one per lane:
+/// each environment's states, contacts and hop tracking exactly as stepped alone.
+#[inline(always)]
+pub fn physics_lanes<T: Lane>(unit: T, cfg: &TaskConfig, envs: &mut [Env], stepping: &[(usize, Begun)]) {
+    let n = stepping.len();
+    let sim = cfg.sim();
+    let tau: [Real; MAX_LANES] = each(|i| stepping[i.min(n - 1)].1.tau);
+    let mut g = Group::load(unit, n, |i| &envs[stepping[i].0].sys);
+    // What the hop tracker reads: foot x and velocity before each step, x after it.
+    let foot = |g: &Group<T>| (g.component(state::X), g.component(state::VX), g.component(state::VY));
+    let mut before = foot(&g);
+    let mut was_contact = g.contacts().map(|c| c.in_contact);
+    for j in 0..cfg.substeps() {
+        g.advance(&sim, &tau, 1);
+        let after = foot(&g);
+        let contacts = g.contacts();
+        let mut going = false;
+        for (i, &(e, begun)) in stepping.iter().enumerate() {
+            if g.diverged(i) {
+                continue;
+            }
+            going = true;
+            if !HopTracker::step_matters(was_contact[i], &contacts[i]) {
+                continue;
+            }
+            let now = begun.t0 + (j + 1) as Real * cfg.dt;
+            let ends =
+                StepEnds { before_x: before.0[i], before_v: (before.1[i], before.2[i]), after_x: after.0[i] };
+            let env = &mut envs[e];
+            let m = env.sys.model;
+            env.ep.hop.record(now, &ends, was_contact[i], &contacts[i], || com_offset(&m, &g.state(i))[0]);
+        }
+        if !going {
+            break;
+        }
+        before = after;
+        was_contact = contacts.map(|c| c.in_contact);
+    }
+    for (i, &(e, _)) in stepping.iter().enumerate() {
+        g.store_lane(i, &mut envs[e].sys);
     }
 }
 

@@ -20,13 +20,14 @@ pub use config::{option, OptionKind, OptionValue, TaskConfig, TaskKind, TaskOpti
 pub use metrics::N_METRICS;
 pub use reward::N_TERMS;
 
-use crate::batch::{for_each_job, thread_pool, try_filled};
+use crate::batch::{try_filled, Workers};
 
 use crate::error::{Error, Result};
+use crate::lanes::MAX_LANES;
 use crate::math::Real;
 use crate::params::Model;
 use crate::state::State;
-use episode::{check_target, Env};
+use episode::{check_target, physics_lanes, Begun, Env};
 
 /// How a finished environment is reset inside `step` (Gymnasium's autoreset modes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -182,7 +183,7 @@ impl StepBuffers<'_> {
 pub struct EnvBatch {
     cfg: TaskConfig,
     envs: Vec<Env>,
-    pool: Option<rayon::ThreadPool>,
+    workers: Workers,
 }
 
 /// Checks that every model the randomisation can draw is valid and can stand at rest:
@@ -223,14 +224,14 @@ impl EnvBatch {
         }
         let model = Model::new(cfg.params)?;
         check_randomisation(&cfg)?;
-        let pool = thread_pool(threads)?;
+        let workers = Workers::new(threads)?;
         let mut envs = crate::batch::try_filled(n, Env::new(model, 0), "the environments")?;
         for (i, env) in envs.iter_mut().enumerate().skip(1) {
             env.seed(i as u64);
         }
         // Python's step buffers take about 400 bytes an env more; refuse here rather than there.
         crate::batch::check_memory(n as u128 * 400, "the environments' buffers")?;
-        Ok(EnvBatch { cfg, envs, pool })
+        Ok(EnvBatch { cfg, envs, workers })
     }
 
     /// Number of environments.
@@ -263,7 +264,7 @@ impl EnvBatch {
                 });
             }
         }
-        Ok(EnvBatch { cfg, envs, pool: thread_pool(threads)? })
+        Ok(EnvBatch { cfg, envs, workers: Workers::new(threads)? })
     }
 
     /// Restores [`snapshot`](Self::snapshot) bytes of a batch of the same size and
@@ -289,7 +290,7 @@ impl EnvBatch {
 
     /// Number of worker threads used for large batches.
     pub fn threads(&self) -> usize {
-        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+        self.workers.threads()
     }
 
     /// Always false: a batch has at least one environment.
@@ -385,11 +386,75 @@ impl EnvBatch {
         }
         let cfg = self.cfg;
         out.check(n, cfg.obs_dim())?;
-        let jobs: Vec<_> = self.envs.iter_mut().zip(actions.iter()).zip(out.rows(cfg.obs_dim())).collect();
-        for_each_job(self.pool.as_ref(), jobs, cfg.substeps(), |((env, &a), rows)| {
-            step_env(&cfg, env, a, mode, rows)
+        // Groups of one environment per SIMD lane; the grouping changes no environment's
+        // arithmetic, so results do not depend on the batch size or the thread count.
+        let width = crate::lanes::lane_width();
+        let mut rows = out.rows(cfg.obs_dim());
+        let jobs: Vec<_> = self
+            .envs
+            .chunks_mut(width)
+            .zip(actions.chunks(width))
+            .map(|(envs, a)| (envs, a, rows.by_ref().take(a.len()).collect::<Vec<_>>()))
+            .collect();
+        self.workers.for_each(jobs, cfg.substeps() * width, |(envs, a, rows)| {
+            crate::lanes::dispatch(StepGroup { cfg: &cfg, envs, actions: a, rows, mode })
         });
         Ok(())
+    }
+}
+
+/// One group of environments stepped with their physics in the lanes of the instruction
+/// set [`crate::lanes::dispatch`] picked.
+struct StepGroup<'a, 'b> {
+    cfg: &'a TaskConfig,
+    envs: &'a mut [Env],
+    actions: &'a [Real],
+    rows: Vec<Rows<'b>>,
+    mode: Autoreset,
+}
+
+impl crate::lanes::WithLanes for StepGroup<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_lanes<S: pulp::Simd>(self, simd: S) {
+        let StepGroup { cfg, envs, actions, rows, mode } = self;
+        let mut rows: Vec<Rows<'_>> = rows;
+        // Before the physics: an environment that ended resets instead (NextStep mode).
+        let mut begun = [None; MAX_LANES];
+        for (i, (env, row)) in envs.iter_mut().zip(rows.iter_mut()).enumerate() {
+            *row.ended = false;
+            row.terms.fill(0.0);
+            if env.done && mode == Autoreset::NextStep {
+                let ok = autoreset(cfg, env, row.obs);
+                *row.reward = 0.0;
+                *row.terminated = false;
+                *row.truncated = false;
+                *row.diverged = !ok;
+            } else {
+                begun[i] = Some(env.begin_step(cfg, actions[i]));
+            }
+        }
+        let stepping: Vec<(usize, Begun)> =
+            begun.iter().enumerate().filter_map(|(i, b)| b.map(|b| (i, b))).collect();
+        if stepping.is_empty() {
+            return;
+        }
+        // A group this small is cheaper one environment at a time (same results).
+        let width = S::F64_LANES;
+        if width == 1 || stepping.len() * 4 <= width {
+            for one in stepping.chunks(1) {
+                physics_lanes(0.0, cfg, envs, one);
+            }
+        } else {
+            // The group was cut for the widest lanes; narrower ones take it in parts.
+            for part in stepping.chunks(width) {
+                physics_lanes(crate::lanes::V::splat_with(simd, 0.0), cfg, envs, part);
+            }
+        }
+        for &(i, b) in &stepping {
+            let step = envs[i].finish_step(cfg, &b);
+            finish_row(cfg, &mut envs[i], step, mode, &mut rows[i]);
+        }
     }
 }
 
@@ -401,18 +466,14 @@ fn autoreset(cfg: &TaskConfig, env: &mut Env, obs: &mut [f32]) -> bool {
     ok
 }
 
-fn step_env(cfg: &TaskConfig, env: &mut Env, action: Real, mode: Autoreset, out: Rows<'_>) {
-    *out.ended = false;
-    out.terms.fill(0.0);
-    if env.done && mode == Autoreset::NextStep {
-        let ok = autoreset(cfg, env, out.obs);
-        *out.reward = 0.0;
-        *out.terminated = false;
-        *out.truncated = false;
-        *out.diverged = !ok;
-        return;
-    }
-    let step = env.step(cfg, action);
+/// Writes a finished step of `env` into its rows, resetting it if the episode ended (SameStep).
+fn finish_row(
+    cfg: &TaskConfig,
+    env: &mut Env,
+    step: episode::StepOutcome,
+    mode: Autoreset,
+    out: &mut Rows<'_>,
+) {
     out.terms.copy_from_slice(&step.terms.to_array());
     *out.reward = step.terms.total();
     *out.diverged = env.ep.diverged;
