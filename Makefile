@@ -45,7 +45,7 @@ train-balance: build ## train the shipped Balance agent: PPO from scratch (12 M 
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v0 --total-timesteps 12000000 --eval-freq 500000 $(EVAL)
 
 SEED ?= 0
-train-balance-v1: build ## train the pure-RL Balance-v1 agent, SEED=0|1|2 (PPO, linear actor, 12 M steps at 100 Hz; about 15 min on 2 cores)
+train-balance-v1: build ## train the pure-RL Balance-v1 agent, SEED=0|1|2 (PPO, linear actor, 12 M steps at 100 Hz; about 10 min on 2 cores)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v1 --seed $(SEED) --eval-freq 500000 $(EVAL)
 
 # Balance-v1 with learned integral action (issue 9, item 3; experiment): the pure-RL
