@@ -288,7 +288,7 @@ impl lanes::WithLanes for AdvanceGroup<'_> {
     #[inline(always)]
     fn with_lanes<S: pulp::Simd>(self, simd: S) {
         let systems = self.systems;
-        // A group costs about as much as 2 systems stepped alone whatever its size: a
+        // A group costs what 2-3 systems stepped alone cost whatever its size: a
         // group this small is cheaper one system at a time (the same results either way).
         let width = S::F64_LANES;
         if width == 1 || systems.len() * 4 <= width {
