@@ -89,8 +89,13 @@ pub fn contact_lanes<T: Lane>(p: &GroundLanes<T>, y: T, vx: T, vy: T, u: T) -> C
 /// Eq (7) evaluated at foot height `y`, foot velocity `(vx, vy)` and deformation `u`.
 #[inline]
 pub fn contact(p: &Params, y: Real, vx: Real, vy: Real, u: Real) -> Contact {
-    let c = contact_lanes(&GroundLanes::of(p), y, vx, vy, u);
-    Contact { fx: c.fx, fy: c.fy, u_dot: c.u_dot, in_contact: c.in_contact, slipping: c.slipping }
+    contact_lanes(&GroundLanes::of(p), y, vx, vy, u).into()
+}
+
+impl From<ContactLanes<Real>> for Contact {
+    fn from(c: ContactLanes<Real>) -> Contact {
+        Contact { fx: c.fx, fy: c.fy, u_dot: c.u_dot, in_contact: c.in_contact, slipping: c.slipping }
+    }
 }
 
 /// Upper bound on the magnitude of the fastest contact eigenvalue [1/s] for a foot at

@@ -47,10 +47,7 @@ pub fn derivative_lanes<T: Lane>(
 #[inline]
 pub fn derivative(m: &Model, s: &State, tau: Real) -> (State, Contact) {
     let (d, c) = derivative_lanes(&ModelLanes::of(m), &(*s).into(), &Trig::new(s[Q1], s[Q2]), tau);
-    (
-        State::from(d),
-        Contact { fx: c.fx, fy: c.fy, u_dot: c.u_dot, in_contact: c.in_contact, slipping: c.slipping },
-    )
+    (State::from(d), c.into())
 }
 
 /// `s + k f`, component by component.

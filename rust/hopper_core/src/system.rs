@@ -269,12 +269,6 @@ impl<T: Lane> Group<T> {
         self.state[c].to_array()
     }
 
-    /// The lanes' states, component by component.
-    #[inline(always)]
-    pub fn states(&self) -> [[Real; MAX_LANES]; state::DIM] {
-        self.state.map(|v| v.to_array())
-    }
-
     /// The lanes' contacts.
     #[inline(always)]
     pub fn contacts(&self) -> [Contact; MAX_LANES] {
