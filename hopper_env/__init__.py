@@ -40,6 +40,7 @@ for _id, _cls in (
     ("Balance-v1", "BalanceV1"),
     ("Hop-v0", "Hop"),
     ("Hop-v1", "HopV1"),
+    ("HopSequence-v0", "HopSequence"),
 ):
     if f"hopper_env/{_id}" not in _gym.registry:
         _gym.register(

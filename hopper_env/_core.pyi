@@ -486,6 +486,8 @@ class TaskBatch:
     """Longest hop length a Hop target may ask for [m]."""
     max_target_q2: float
     """Largest |q2d| a Balance target may ask for [rad]."""
+    max_hops: int
+    """Most hops a HopSequence episode may ask for."""
     obs_names: list[str]
     """Names of the observation's components, in index order (the largest version's; an
     env of task t and version v observes the first `observation_dim(t, v)`)."""
@@ -498,7 +500,7 @@ class TaskBatch:
         """Length of this batch's observations: the first `obs_dim` of `obs_names`."""
     @property
     def version(self) -> int:
-        """The env version the batch was made for (0 or 1; see the env docstrings)."""
+        """The env version the batch was made for (see the env docstrings)."""
     @staticmethod
     def observation_dim(task: str, version: int) -> int:
         """Observation length of `task`'s env version `version` (an unknown task or
@@ -506,8 +508,8 @@ class TaskBatch:
     @staticmethod
     def options() -> list[dict[str, Any]]:
         """The option table: one dict per option (`name`, `kind`, `unit`, `task`, `doc`,
-        `default_balance`, `default_hop`); the env docstrings' Arguments tables are made
-        from it."""
+        `default_balance`, `default_hop`, `default_hop_sequence`); the env docstrings'
+        Arguments tables are made from it."""
     """Names of the episode metrics: the columns of `step`'s `metrics` (NaN where not applicable)."""
     def __new__(
         cls,
@@ -518,9 +520,10 @@ class TaskBatch:
         num_threads: int = 1,
         version: int = 0,
     ) -> Self:
-        """`num_envs` environments of `task` ("balance" or "hop") configured by `options` (the env
-        keywords: control_rate, torque_limit, params, mu, noise, pushes, ...); `num_threads` 0
-        uses all cores, 1 steps serially; `version` is the env version (Balance: 0 or 1, Hop: 0).
+        """`num_envs` environments of `task` ("balance", "hop" or "hop_sequence") configured by
+        `options` (the env keywords: control_rate, torque_limit, params, mu, noise, pushes, ...);
+        `num_threads` 0 uses all cores, 1 steps serially; `version` is the env version (Balance
+        and Hop: 0 or 1, HopSequence: 0).
 
         Raises ValueError for an unknown task or version, num_envs < 1, num_threads < 0 or an
         invalid option value, TypeError for an unknown option or one of the wrong type.
@@ -562,14 +565,16 @@ class TaskBatch:
         seed: int | None = None,
         target: float | None = None,
         state: Sequence[float] | None = None,
+        targets: Sequence[float] | None = None,
     ) -> None:
         """Resets env `index` and writes its first observation into row `index` of `obs` (float32,
         C-contiguous, shape (num_envs, obs_dim)).
 
         `seed` re-seeds its random stream; `target` fixes the hop length [m] (hop) or the target
-        knee angle [rad] (balance); `state` (9 values) replaces the drawn start state. Raises
+        knee angle [rad] (balance); `targets` (hop_sequence only) the episode's hop lengths, 1 to
+        `max_hops` of them; `state` (9 values) replaces the drawn start state. Raises
         IndexError for a bad index, TypeError or ValueError for a wrong `obs` buffer, ValueError
-        for an invalid target or a non-finite state.
+        for an invalid target, both `target` and `targets`, or a non-finite state.
         """
     def step(
         self,
@@ -601,6 +606,10 @@ class TaskBatch:
     def render_data(self, index: int) -> dict[str, Any]:
         """What the renderer needs of env `index`: a dict with `state`, `contact_force` (Fx, Fy)
         [N], `target`, `x_start` [m], `l1`, `l2` [m] and `mu`; IndexError when out of range."""
+    def hops(self, index: int) -> tuple[list[float], list[float]]:
+        """Hop tasks: `(requested, landed)` of env `index`'s episode: the requested hop lengths
+        and the lengths of the hops that have rebalanced so far, in order [m] (both empty for
+        balance); IndexError when out of range."""
     def episode_params(self, index: int) -> Params:
         """Parameters env `index` runs this episode (after randomisation); IndexError when out of
         range."""

@@ -15,6 +15,7 @@ from hopper_env.envs.core import OBS_INDEX
 _STATE = slice(OBS_INDEX["x"], OBS_INDEX["q2dot"] + 1)
 _CONTACT = OBS_INDEX["contact"]
 _TARGET = OBS_INDEX["target"]
+_TIME = OBS_INDEX["time"]
 
 
 def _hopper_env(env: Any) -> Any:
@@ -67,14 +68,17 @@ class AnalyticPolicy:
 
     ``predict(observation, state=None, episode_start=None, deterministic=True)``
     returns ``(actions, state)`` for one observation of the env's shape (``(12,)`` for
-    the v0 envs, ``(16,)`` for Balance-v1, ``(17,)`` for Hop-v1; action ``(1,)``) or a
+    the v0 envs, ``(16,)`` for Balance-v1, ``(17,)`` for Hop-v1, ``(18,)`` for
+    HopSequence-v0; action ``(1,)``) or a
     batch ``(N, d)`` (actions ``(N, 1)``), exactly as a trained SB3 model does, so evaluation
     code treats both alike. It reads the observation the environment gives (noise and
     all): joint state and contact (indices 0–8) and the target (11), which every
     version has. Its phase per env (balance / launch / flight / landing) restarts
     where ``episode_start`` is True; without ``episode_start`` it restarts on the
     first call and wherever the target changes (call ``reset()`` between episodes
-    that share a target).
+    that share a target). In HopSequence each hop is planned and launched when it
+    begins (the observed time of the hop restarts), from the rebalanced landing of the
+    one before.
 
     Built from the environment it will act in (its task, control rate, torque limit
     and nominal parameters): ``AnalyticPolicy(env)``. Hop lengths are planned once per
@@ -88,7 +92,7 @@ class AnalyticPolicy:
     def __init__(self, env: Any, *, landing_q2: float = 0.0, robust: bool = False) -> None:
         self.task, version, cfg, self.params = _task_config(env)
         self.obs_dim = TaskBatch.observation_dim(self.task, version)
-        if self.task not in ("balance", "hop"):
+        if self.task not in ("balance", "hop", "hop_sequence"):
             raise TypeError(f"unknown hopper task {self.task!r}")
         self.control_period = 1.0 / float(cfg["control_rate"])
         self.torque_limit = float(cfg["torque_limit"])
@@ -96,6 +100,7 @@ class AnalyticPolicy:
         self.robust = robust
         self._ctrl: AnalyticController | None = None
         self._targets = np.zeros(0)
+        self._times = np.zeros(0)
         self.unplannable: set[float] = set()
 
     def reset(self) -> None:
@@ -142,11 +147,17 @@ class AnalyticPolicy:
                 robust=self.robust,
             )
             self._targets = np.full(n, np.nan)
+            self._times = np.full(n, np.inf)
             starts = np.ones(n, bool)
         elif episode_start is not None:
             starts = np.asarray(episode_start, bool).reshape(n)
         else:
             starts = targets != self._targets
+        if self.task == "hop_sequence":
+            # Each hop of a sequence is planned when it begins: its clock (observed) restarts.
+            times = obs2[:, _TIME]
+            starts = starts | (times < self._times)
+            self._times = times.copy()
         for i in np.flatnonzero(starts):
             self._start(int(i), targets[i])
         tau = self._ctrl.act(np.ascontiguousarray(obs2[:, _STATE]), obs2[:, _CONTACT] > 0.5)

@@ -17,12 +17,14 @@ from hopper_env._core import TaskBatch
 from hopper_env.envs.core import (
     I64_MAX,
     OBS_INDEX,
+    OBS_NAMES,
     REWARD_TERMS,
     U64_MAX,
     Buffers,
     Snapshots,
     action_space,
     check_actions,
+    check_hop_lengths,
     check_int,
     check_options,
     check_seed,
@@ -40,6 +42,7 @@ _TASKS = {
     "hopper_env/Balance-v1": ("balance", 1),
     "hopper_env/Hop-v0": ("hop", 0),
     "hopper_env/Hop-v1": ("hop", 1),
+    "hopper_env/HopSequence-v0": ("hop_sequence", 0),
     "balance": ("balance", 0),
     "hop": ("hop", 0),
 }
@@ -106,19 +109,26 @@ class HopperVecEnv(Snapshots, VecEnv):
             )
         seeds = [None if s is None else check_seed(s, f"seed of env {i}") for i, s in enumerate(self._seeds)]
         targets: list[float | None] = []
+        sequences: list[list[float] | None] = []
         states: list[list[float] | None] = []
+        keys = ("targets", "state") if self.task == "hop_sequence" else ("target", "state")
         for i, opts in enumerate(self._options):
-            opts = check_options(opts, ("target", "state"))
-            t, s0 = opts.get("target"), opts.get("state")
+            opts = check_options(opts, keys)
+            t, ts, s0 = opts.get("target"), opts.get("targets"), opts.get("state")
             name = f"options[{i}]"
             if t is not None:
                 t = float(check_targets(t, 1, self.task, self._task.params, f"{name}['target']")[0])
+            if ts is not None:
+                ts = [float(v) for v in check_hop_lengths(ts, 1, self._task.params, f"{name}['targets']")[0]]
             if s0 is not None:
                 s0 = [float(v) for v in check_states(s0, (9,), f"{name}['state']")]
             targets.append(t)
+            sequences.append(ts)
             states.append(s0)
         for i in range(n):
-            self._task.reset(i, self._buf.obs, seed=seeds[i], target=targets[i], state=states[i])
+            self._task.reset(
+                i, self._buf.obs, seed=seeds[i], target=targets[i], state=states[i], targets=sequences[i]
+            )
         self._needs_reset = False
         self._reset_seeds()
         self._reset_options()
@@ -301,6 +311,61 @@ class ResidualVecEnv(VecEnvWrapper):
             self._obs, self._start = obs, dones.copy()
         infos = [f if f is not None else info for f, info in zip(final, infos, strict=True)]
         return self._obs, total, ended, infos
+
+
+# What an `ObservationFilterVecEnv` passes through unfiltered: the contact switch, and
+# what the task defines rather than a sensor measures.
+_UNFILTERED = ("contact", "target", "q1d", "time", "next_target")
+
+
+class ObservationFilterVecEnv(VecEnvWrapper):
+    """A first-order low-pass filter on the measured components of the observation:
+    ``y ← y + α (o − y)`` each agent step, ``α = 1 − exp(−h / time_constant)`` with ``h``
+    the agent's period (so the filter is the same at every control rate), starting at
+    each episode's first observation. The contact switch, the target, q1d, the time and
+    the next hop's length pass unchanged.
+
+    Against sensor noise: a policy trained behind the filter learns a law that copes with
+    its lag, and white noise on its input reaches it attenuated by ``sqrt(α / (2 − α))``
+    (0.49 for a 20 ms time constant at 100 Hz). A finished episode's
+    ``terminal_observation`` is filtered too.
+    """
+
+    def __init__(self, venv: Any, time_constant: float) -> None:
+        if not (np.isfinite(time_constant) and time_constant > 0):
+            raise ValueError(f"time_constant must be positive and finite, got {time_constant}")
+        self.time_constant = float(time_constant)
+        period = getattr(venv, "hold", 1) / float(venv.get_attr("config")[0]["control_rate"])
+        self.alpha = float(-np.expm1(-period / self.time_constant))
+        d = venv.observation_space.shape[0]
+        names = OBS_NAMES[:d] + [""] * max(0, d - len(OBS_NAMES))
+        self.filtered = np.array([name not in _UNFILTERED for name in names])
+        super().__init__(venv)
+        self.state = np.zeros((self.num_envs, d), np.float32)
+
+    def _filter(self, state: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        y = np.asarray(obs, np.float32).copy()
+        y[..., self.filtered] = (state + self.alpha * (y - state))[..., self.filtered]
+        return y
+
+    def reset(self) -> np.ndarray:
+        self.state = np.asarray(self.venv.reset(), np.float32).copy()
+        return self.state.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(actions)
+
+    def step_wait(self):  # type: ignore[override]
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for i in np.flatnonzero(dones):
+            final = infos[i].get("terminal_observation")
+            if final is not None:
+                infos[i]["terminal_observation"] = self._filter(self.state[i], final)
+        y = self._filter(self.state, obs)
+        # An ended env's obs is its next episode's first: its filter restarts there.
+        y[dones] = np.asarray(obs, np.float32)[dones]
+        self.state = y
+        return y.copy(), rewards, dones, infos
 
 
 # The errors an `ErrorIntegralVecEnv` integrates: those from the balanced configuration.

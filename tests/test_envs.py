@@ -16,12 +16,19 @@ import hopper_env
 from hopper_env import AnalyticController, AnalyticPolicy
 from hopper_env.envs import BalanceEnv, HopEnv
 
-IDS = ["hopper_env/Balance-v0", "hopper_env/Balance-v1", "hopper_env/Hop-v0", "hopper_env/Hop-v1"]
+IDS = [
+    "hopper_env/Balance-v0",
+    "hopper_env/Balance-v1",
+    "hopper_env/Hop-v0",
+    "hopper_env/Hop-v1",
+    "hopper_env/HopSequence-v0",
+]
 OBS_DIMS = {
     "hopper_env/Balance-v0": 12,
     "hopper_env/Balance-v1": 16,
     "hopper_env/Hop-v0": 12,
     "hopper_env/Hop-v1": 17,
+    "hopper_env/HopSequence-v0": 18,
 }
 
 
@@ -537,3 +544,78 @@ def test_a_diverging_env_does_not_corrupt_the_others() -> None:
     for i in (0, 1, 3):
         assert np.array_equal(obs[i], ref_obs[i])
         assert np.isfinite(obs[i]).all()
+
+
+# --- HopSequence-v0 --------------------------------------------------------------------------------
+
+
+def run_episode(env, policy, options: dict, seed: int = 0) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Observations and rewards of one episode of `policy`, and the last step's info."""
+    obs, _ = env.reset(seed=seed, options=options)
+    policy.reset()
+    seen, rewards = [obs], []
+    while True:
+        action, _ = policy.predict(obs)
+        obs, r, term, trunc, info = env.step(action)
+        seen.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            return np.array(seen), np.array(rewards), info
+
+
+def test_hop_sequence_of_one_hop_is_hop_v1() -> None:
+    """A sequence of one hop is Hop-v1's episode bit for bit (observation 0–16, rewards,
+    metrics), component 17 (the next hop) being 0: a Hop-v1 policy runs in HopSequence
+    unchanged."""
+    hop = gym.make("hopper_env/Hop-v1").unwrapped
+    seq = gym.make("hopper_env/HopSequence-v0").unwrapped
+    obs1, r1, info1 = run_episode(hop, AnalyticPolicy(hop), {"target": 0.5})
+    obs2, r2, info2 = run_episode(seq, AnalyticPolicy(seq), {"targets": [0.5]})
+    np.testing.assert_array_equal(obs2[:, :17], obs1)
+    assert (obs2[:, 17] == 0).all()
+    np.testing.assert_array_equal(r2, r1)
+    assert info2.pop("hops_done") == 1.0 and info1 == info2 and info1["success"]
+
+
+def test_hop_sequence_through_the_env_with_the_analytic_policy() -> None:
+    """Three hops back to back: each lands within 3 cm of its length, the whole distance is
+    their sum, and the observation restarts x, target and time at each hop (the policy
+    plans each hop as it begins)."""
+    env = gym.make("hopper_env/HopSequence-v0").unwrapped
+    obs, _rewards, info = run_episode(env, AnalyticPolicy(env), {"targets": [0.5, 0.3, 0.7]})
+    requested, landed = env.hop_results()
+    assert requested == [0.5, 0.3, 0.7] and len(landed) == 3
+    errors = np.abs(np.array(landed) - requested)
+    assert (errors < hopper_env.HOP_TOLERANCE).all(), landed
+    assert info["success"] and info["hops_done"] == 3.0 and not info["fell"]
+    assert info["hop_length"] == pytest.approx(sum(landed), abs=1e-12)
+    assert info["hop_error"] == pytest.approx(errors.max(), abs=1e-12)
+    # Where a hop begins: its target, x from its start, time 0, and the next hop's length.
+    starts = np.flatnonzero(obs[:, 16] == 0.0)
+    assert len(starts) == 3
+    np.testing.assert_array_equal(obs[starts, 11], np.float32([0.5, 0.3, 0.7]))
+    np.testing.assert_array_equal(obs[starts, 17], np.float32([0.3, 0.7, 0.0]))
+    assert (obs[starts, 0] == 0.0).all()
+
+
+def test_hop_sequence_reset_options_are_checked() -> None:
+    env = gym.make("hopper_env/HopSequence-v0").unwrapped
+    env.reset(seed=2, options={"targets": [0.4, 0.5]})
+    before = env.get_snapshot()
+    for options, exc, match in (
+        ({"targets": []}, ValueError, r"expected 1 to 16 hop lengths"),
+        ({"targets": [0.5] * 17}, ValueError, r"expected 1 to 16 hop lengths"),
+        ({"targets": [0.5, 2.5]}, ValueError, r"options\['targets'\]\[1\] = 2.5 is not a valid target"),
+        ({"target": 0.5}, TypeError, r"unknown reset options: \['target'\]"),
+    ):
+        with pytest.raises(exc, match=match):
+            env.reset(seed=3, options=options)
+    assert env.get_snapshot() == before  # nothing changed
+    with pytest.raises(ValueError, match="hops"):
+        gym.make("hopper_env/Hop-v1", hops=2)
+    with pytest.raises(ValueError, match="hops"):
+        gym.make("hopper_env/HopSequence-v0", hops=2.5)
+    venv = make_vec("hopper_env/HopSequence-v0", 2, hops=4)
+    obs, _ = venv.reset(seed=1, options={"targets": [[0.3, 0.4], [0.5, 0.6]]})
+    np.testing.assert_array_equal(obs[:, 11], np.float32([0.3, 0.5]))
+    np.testing.assert_array_equal(obs[:, 17], np.float32([0.4, 0.6]))

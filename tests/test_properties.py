@@ -38,7 +38,16 @@ from hypothesis import strategies as st
 import hopper_env
 from hopper_env import AnalyticController, Params, Simulator
 from hopper_env._core import TaskBatch
-from hopper_env.envs import BalanceEnv, HopEnv
+from hopper_env.envs import BalanceEnv, HopEnv, HopSequenceEnv
+
+# The env of each task that the suite drives (the oldest version: every later one shares its code).
+ENV_IDS = {
+    "balance": "hopper_env/Balance-v0",
+    "hop": "hopper_env/Hop-v0",
+    "hop_sequence": "hopper_env/HopSequence-v0",
+}
+SINGLE_ENVS = {"balance": BalanceEnv, "hop": HopEnv, "hop_sequence": HopSequenceEnv}
+TASKS = st.sampled_from(list(ENV_IDS))
 
 pytestmark = pytest.mark.long  # `pytest -m long` runs this file with the long profile
 
@@ -862,21 +871,24 @@ def check_config(task: TaskBatch, options: dict[str, Any]) -> None:
         elif isinstance(got, float):
             want = as_float64(v)
             assert want is not None and want.size == 1, f"{name}={v!r} accepted"
-            assert math.isclose(got, float(want.reshape(())), rel_tol=1e-9), f"{name}: {got} for {v!r}"
+            # The control period snaps to a multiple of `dt` when it is one up to 1e-6 of a
+            # step (a float32 `dt`, say), which moves the rate by as little.
+            tol = 1e-6 if name == "control_rate" else 1e-9
+            assert math.isclose(got, float(want.reshape(())), rel_tol=tol), f"{name}: {got} for {v!r}"
 
 
 @settings(max_examples=examples(400))
 @given(
     data=st.data(),
-    task=st.sampled_from(["balance", "hop"]),
+    task=TASKS,
     vector=st.sampled_from([0, 1, 3]),
     seed=st.integers(0, 2**32),
 )
 def test_env_options(data: st.DataObject, task: str, vector: int, seed: int) -> None:
     options = data.draw(env_options(task), label="options")
-    single = {"balance": BalanceEnv, "hop": HopEnv}[task]
+    single = SINGLE_ENVS[task]
     if vector:
-        env_id = {"balance": "hopper_env/Balance-v0", "hop": "hopper_env/Hop-v0"}[task]
+        env_id = ENV_IDS[task]
         env, err = attempt(
             gym.make_vec, env_id, num_envs=vector, vectorization_mode="vector_entry_point", **options
         )
@@ -891,7 +903,8 @@ def test_env_options(data: st.DataObject, task: str, vector: int, seed: int) -> 
     for _ in range(5):
         a = rng.uniform(-1, 1, (n, 1) if vector else (1,)).astype(np.float32)
         obs, r, te, tr, _info = env.step(a)
-        assert obs.dtype == np.float32 and obs.shape == ((n, 12) if vector else (12,))
+        d = TaskBatch.observation_dim(task, 0)
+        assert obs.dtype == np.float32 and obs.shape == ((n, d) if vector else (d,))
         assert np.isfinite(obs).all() and np.isfinite(r).all()
         if not vector and (te or tr):
             obs, _ = env.reset()
@@ -957,7 +970,7 @@ STATE_BOUNDS = np.array(hopper_env._core.STATE_BOUNDS)
 @settings(max_examples=examples(20))
 @example(task="balance", n=2, row=1, component=0, factor=1.0001, seed=0)  # the minimal input that failed
 @given(
-    task=st.sampled_from(["balance", "hop"]),
+    task=TASKS,
     n=st.integers(2, 4),
     row=st.integers(1, 3),
     component=st.integers(0, 8),
@@ -980,8 +993,8 @@ def test_vector_reset_with_a_state_row_out_of_bounds_changes_nothing(
 
 def make_env(task: str, n: int, vector: bool, mode: AutoresetMode) -> Any:
     if not vector:
-        return {"balance": BalanceEnv, "hop": HopEnv}[task](episode_length=0.1)
-    env_id = {"balance": "hopper_env/Balance-v0", "hop": "hopper_env/Hop-v0"}[task]
+        return SINGLE_ENVS[task](episode_length=0.1)
+    env_id = ENV_IDS[task]
     return gym.make_vec(
         env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, episode_length=0.1
     )
@@ -989,7 +1002,7 @@ def make_env(task: str, n: int, vector: bool, mode: AutoresetMode) -> Any:
 
 @settings(max_examples=examples(250))
 @given(
-    task=st.sampled_from(["balance", "hop"]),
+    task=TASKS,
     shape=st.sampled_from([(1, False), (1, True), (2, True), (3, True)]),
     mode=st.sampled_from([AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]),
     first_seed=st.one_of(st.integers(0, 2**32), st.integers(0, 2**32), st.none()),
@@ -1051,6 +1064,8 @@ def valid_options(draw: st.DrawFn, task: str) -> dict[str, Any]:
     elif draw(st.booleans()):
         lo = draw(st.floats(0.3, 0.6))
         o["hop_range"] = (lo, lo + draw(st.floats(0.0, 0.1)))
+    if task == "hop_sequence" and draw(st.booleans()):
+        o["hops"] = draw(st.integers(1, 16))
     return o
 
 
@@ -1066,7 +1081,7 @@ def single_rollout(env: Any, seed: int, actions: np.ndarray) -> list:
 
 @settings(max_examples=examples(40))
 @given(
-    task=st.sampled_from(["balance", "hop"]),
+    task=TASKS,
     data=st.data(),
     seed=st.integers(0, 2**63),
     action_seed=st.integers(0, 2**32),
@@ -1078,7 +1093,7 @@ def test_single_env_is_deterministic(
 ):
     options = data.draw(valid_options(task), label="options")
     actions = np.random.default_rng(action_seed).uniform(-scale, scale, (steps, 1)).astype(np.float32)
-    cls = {"balance": BalanceEnv, "hop": HopEnv}[task]
+    cls = SINGLE_ENVS[task]
     a = single_rollout(cls(**options), seed, actions)
     b = single_rollout(cls(**options), seed, actions)
     assert_same(a, b, "two rollouts with the same seed and actions")
@@ -1086,7 +1101,7 @@ def test_single_env_is_deterministic(
 
 @settings(max_examples=examples(40))
 @given(
-    task=st.sampled_from(["balance", "hop"]),
+    task=TASKS,
     n=st.integers(1, 7),
     data=st.data(),
     seed=st.one_of(st.integers(0, 2**63), st.none()),
@@ -1104,12 +1119,12 @@ def test_vector_env_equals_single_envs(
         if seed is None
         else [seed + i for i in range(n)]
     )
-    env_id = {"balance": "hopper_env/Balance-v0", "hop": "hopper_env/Hop-v0"}[task]
+    env_id = ENV_IDS[task]
     venv = gym.make_vec(
         env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode,
         num_threads=threads, **options,
     )  # fmt: skip
-    cls = {"balance": BalanceEnv, "hop": HopEnv}[task]
+    cls = SINGLE_ENVS[task]
     singles = [cls(**options) for _ in range(n)]
     actions = np.random.default_rng(action_seed).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
     obs, _ = venv.reset(seed=seed if seed is not None else per_env)
@@ -1216,7 +1231,7 @@ def hard_options(draw: st.DrawFn, task: str) -> dict[str, Any]:
 
 @settings(max_examples=examples(60))
 @given(
-    task=st.sampled_from(["balance", "hop"]),
+    task=TASKS,
     data=st.data(),
     n=st.sampled_from([1, 8]),
     seed=st.integers(0, 2**32),
@@ -1229,7 +1244,7 @@ def test_observations_stay_in_the_space(
     task: str, data: Any, n: int, seed: int, policy: str, start: Any, mode: AutoresetMode, steps: int
 ) -> None:
     options = data.draw(hard_options(task), label="options")
-    env_id = {"balance": "hopper_env/Balance-v0", "hop": "hopper_env/Hop-v0"}[task]
+    env_id = ENV_IDS[task]
     venv = gym.make_vec(
         env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **options
     )

@@ -225,3 +225,42 @@ def test_error_integral_sums_the_observed_balance_errors_per_episode(window: flo
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="window must be positive"):
             ErrorIntegralVecEnv(HopperVecEnv("hopper_env/Balance-v1", 1), window=bad)
+
+
+def test_observation_filter_low_passes_the_measurements_per_episode() -> None:
+    """ObservationFilterVecEnv: y ← y + α (o − y), α = 1 − exp(−h / T), on every measured
+    component; contact, target, q1d and time pass unchanged; each episode's filter starts at
+    its first observation; a finished episode's terminal observation is filtered too."""
+    pytest.importorskip("stable_baselines3")
+    from hopper_env.envs.core import OBS_INDEX
+    from hopper_env.sb3 import HopperVecEnv, ObservationFilterVecEnv
+
+    wrapped = ObservationFilterVecEnv(HopperVecEnv("hopper_env/Balance-v1", 3, control_rate=100), 0.02)
+    plain = HopperVecEnv("hopper_env/Balance-v1", 3, control_rate=100)
+    alpha = 1 - math.exp(-0.01 / 0.02)
+    assert wrapped.alpha == pytest.approx(alpha, rel=1e-12)
+    passed = [OBS_INDEX[k] for k in ("contact", "target", "q1d")]
+    measured = [j for j in range(16) if j not in passed]
+    wrapped.seed(5)
+    plain.seed(5)
+    y, p = wrapped.reset(), plain.reset()
+    np.testing.assert_array_equal(y, p)
+    ended = 0
+    for _ in range(300):  # zero torque: episodes fall and restart
+        o, _, d, infos = wrapped.step(np.zeros((3, 1), np.float32))
+        p, _, dp, pinfos = plain.step(np.zeros((3, 1), np.float32))
+        np.testing.assert_array_equal(d, dp)
+        for i in np.flatnonzero(d):
+            raw = pinfos[i]["terminal_observation"]
+            final = infos[i]["terminal_observation"]
+            np.testing.assert_allclose(final[measured], (y + alpha * (raw - y))[i, measured], atol=1e-6)
+            ended += 1
+        expected = (y + alpha * (p - y)).astype(np.float32)
+        expected[:, passed] = p[:, passed]
+        expected[d] = p[d]
+        np.testing.assert_allclose(o, expected, atol=1e-6)
+        y = o
+    assert ended > 0
+    for bad in (0.0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="time_constant must be positive"):
+            ObservationFilterVecEnv(HopperVecEnv("hopper_env/Balance-v1", 1), bad)

@@ -122,8 +122,9 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "balance_v1": train.main(
             ["--algo", "ppo", "--env", "hopper_env/Balance-v1", "--run-dir", str(out), *TINY, *ppo]
         ),
-        # The robust Balance recipe's wrapper: the policy observes its errors' integrals,
-        # trained under a mass-factor range.
+        # The robust Balance recipe's wrappers: the policy observes its errors' integrals
+        # (and, an experiment, its measurements low-pass filtered), trained under a
+        # mass-factor range.
         "integral": train.main(
             [
                 "--algo",
@@ -134,6 +135,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "Balance-v1_ppo_integral_0",
                 "--hp",
                 "error_integral={bound: 0.5, window: 0.2}",
+                "--hp",
+                "obs_filter={time_constant: 0.02}",
                 "--hp",
                 "env_kwargs={control_rate: 100, mass_factor: [0.8, 1.2]}",
                 "--run-dir",
@@ -224,6 +227,7 @@ def test_residual_options_without_a_residual_are_refused(flag: list[str], tmp_pa
     ("argv", "message"),
     [
         (["--residual", "0.1", "--hp", "error_integral={bound: 1.0}"], "cannot be combined with --residual"),
+        (["--residual", "0.1", "--hp", "obs_filter={time_constant: 1}"], "cannot be combined with"),
         (["--hp", "freeze_normalization=true"], "use it with --resume"),
     ],
 )
@@ -310,10 +314,14 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
     # The integral agent sees the 16 + 2 columns it was trained on.
     integral = compare.Trained(runs["integral"] / "final_model.zip")
     assert integral.error_integral == {"bound": 0.5, "window": 0.2}
+    assert integral.obs_filter == {"time_constant": 0.02}
     assert integral.model.observation_space.shape == (18,)
     assert "| Balance-v1_ppo_integral_0 |" in report
     # Each task's sweep means, one row per policy (the quick run has one sweep point).
-    assert report.count("### Mean over the sweeps") == 2
+    assert report.count("### Mean over the sweeps") == 3
+    # HopSequence: the analytic controllers only (no agent was trained on it), every hop landed.
+    sequence = report.split("## HopSequence")[1].split("###")[1]
+    assert "| analytic | 100 % | 0 % | 2 |" in sequence and "Hop-v1_ppo_residual_0" not in sequence
     assert "| policy | mean recovered over the 1 sweep point | mean fell |" in text
 
 

@@ -33,6 +33,12 @@ from hopper_env import HOP_TOLERANCE
 from hopper_env.envs.core import METRICS
 
 HOP_LENGTHS = [0.3, 0.4, 0.5, 0.6, 0.7]
+# HopSequence's episodes: three of the Hop lengths back to back, five orders (every length
+# once in each position), so that the plans are the Hop comparison's.
+SEQUENCES = [[HOP_LENGTHS[(i + 2 * k) % len(HOP_LENGTHS)] for k in range(3)] for i in range(len(HOP_LENGTHS))]
+# --quick: two hops of the lengths its Hop episodes plan anyway.
+QUICK_SEQUENCES = [[0.3, 0.4], [0.4, 0.3]]
+TASK_TITLES = {"balance": "Balance", "hop": "Hop", "hop_sequence": "HopSequence"}
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 
@@ -63,6 +69,9 @@ def task_conditions(task: str, quick: bool) -> list[Condition]:
     conds = conditions(quick)
     if task == "balance" and not quick:
         conds += [Condition("pushes", f"{r:g}/s", {"push_rate": r}) for r in (0.5, 1.0)]
+    if task == "hop_sequence":
+        # Each control rate needs plans of its own (minutes each); the Hop sweep has them.
+        conds = [c for c in conds if c.sweep != "control rate"]
     return conds
 
 
@@ -119,6 +128,7 @@ class Trained(Policy):
         self.residual_gate = float(args.get("residual_gate", 0.0))
         self.residual_hold = int(args.get("residual_hold", 1))
         self.error_integral: dict[str, float] | None = cfg["hyperparams"].get("error_integral")
+        self.obs_filter: dict[str, float] | None = cfg["hyperparams"].get("obs_filter")
         self.task = "balance" if "Balance" in args["env"] else "hop"
         self.env_id = args["env"]
         # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
@@ -136,12 +146,14 @@ class Trained(Policy):
         from stable_baselines3.common.vec_env import VecNormalize
 
         from hopper_env import AnalyticPolicy
-        from hopper_env.sb3 import ErrorIntegralVecEnv
+        from hopper_env.sb3 import ErrorIntegralVecEnv, ObservationFilterVecEnv
 
         self.base = AnalyticPolicy(venv, robust=self.residual_robust) if self.residual > 0 else None
         self._held: np.ndarray | None = None
         self._age = np.zeros(venv.num_envs, int)
         self.norm_env = None
+        if self.obs_filter:
+            venv = ObservationFilterVecEnv(venv, **self.obs_filter)
         if self.error_integral:
             venv = ErrorIntegralVecEnv(venv, **self.error_integral)
         if self.norm.exists():
@@ -171,7 +183,9 @@ class Trained(Policy):
 
 def env_of(policy: Policy, task: str) -> str:
     """The env id `policy` is evaluated in for `task`."""
-    return policy.env_id or f"hopper_env/{task.capitalize()}-v1"
+    if task == "hop_sequence":
+        return "hopper_env/HopSequence-v0"
+    return policy.env_id or f"hopper_env/{TASK_TITLES[task]}-v1"
 
 
 def load_policies(models: list[Path]) -> list[Policy]:
@@ -181,17 +195,32 @@ def load_policies(models: list[Path]) -> list[Policy]:
 # --- evaluation ---------------------------------------------------------------------------------
 
 
-def evaluate(policy: Policy, task: str, cond: Condition, episodes: int, seed: int) -> dict[str, np.ndarray]:
-    """Runs `episodes` seeded episodes (one per env, all in one batch) and returns their metrics."""
+def evaluate(
+    policy: Policy,
+    task: str,
+    cond: Condition,
+    episodes: int,
+    seed: int,
+    sequences: list[list[float]] = SEQUENCES,
+) -> dict[str, np.ndarray]:
+    """Runs `episodes` seeded episodes (one per env, all in one batch) and returns their
+    metrics; HopSequence episodes hop `sequences`, cycled."""
     from hopper_env.sb3 import HopperVecEnv
 
     opts = dict(cond.options)
     targets: list[float | None] = [None] * episodes
+    resets: list[dict[str, Any]] = [{} for _ in range(episodes)]
     if task == "hop":
         targets = [HOP_LENGTHS[i % len(HOP_LENGTHS)] for i in range(episodes)]
-    venv = policy.bind(HopperVecEnv(env_of(policy, task), episodes, **opts))
+        resets = [{"target": t} for t in targets]
+    if task == "hop_sequence":
+        hops = [sequences[i % len(sequences)] for i in range(episodes)]
+        targets = [sum(ts) for ts in hops]
+        resets = [{"targets": ts} for ts in hops]
+    raw = HopperVecEnv(env_of(policy, task), episodes, **opts)
+    venv = policy.bind(raw)
     venv.seed(seed)
-    venv.set_options([{"target": t} if t is not None else {} for t in targets])
+    venv.set_options(resets)
     obs = venv.reset()
     start = np.ones(episodes, bool)
     metrics: list[dict[str, Any] | None] = [None] * episodes
@@ -211,6 +240,7 @@ def evaluate(policy: Policy, task: str, cond: Condition, episodes: int, seed: in
         # version: Hop-v0 counts a rebalanced landing wherever it is.
         out["success"] = out["success"] * (out["hop_error"] <= HOP_TOLERANCE)
     out["target"] = np.array([np.nan if t is None else t for t in targets])
+    out["control_period"] = np.array(1.0 / raw.config["control_rate"])
     return out
 
 
@@ -224,6 +254,17 @@ def summarise(task: str, m: dict[str, np.ndarray]) -> dict[str, float]:
     }
     if task == "balance":
         s |= {"time_to_recovery": med("time_to_recovery"), "max_slip_mm": 1e3 * med("max_slip_distance")}
+    elif task == "hop_sequence":
+        ok = m["success"] > 0
+        worst = m["hop_error"][ok]
+        total = np.abs(m["hop_length"] - m["target"])[ok]
+        s |= {
+            "hops_done": float(np.mean(m["hops_done"])),
+            "worst_median_cm": 100 * float(np.median(worst)) if ok.any() else math.nan,
+            "worst_p90_cm": 100 * float(np.percentile(worst, 90)) if ok.any() else math.nan,
+            "total_median_cm": 100 * float(np.median(total)) if ok.any() else math.nan,
+            "duration": med("episode_length") * float(m["control_period"]),
+        }
     else:
         ok = m["success"] > 0
         err = np.abs(m["hop_error"][ok])
@@ -253,6 +294,18 @@ def table(task: str, rows: list[tuple[str, dict[str, float]]]) -> str:
             ("fell", "fell", True),
             ("time_to_recovery", "time to recovery [s]", False),
             ("max_slip_mm", "max slip [mm]", False),
+            ("peak_torque", "peak τ [N m]", False),
+            ("energy", "energy [J]", False),
+        ]
+    elif task == "hop_sequence":
+        cols = [
+            ("success", "success (every hop)", True),
+            ("fell", "fell", True),
+            ("hops_done", "hops done (mean)", False),
+            ("worst_median_cm", "worst hop's error median [cm]", False),
+            ("worst_p90_cm", "worst hop's error p90 [cm]", False),
+            ("total_median_cm", "total distance error median [cm]", False),
+            ("duration", "episode [s]", False),
             ("peak_torque", "peak τ [N m]", False),
             ("energy", "energy [J]", False),
         ]
@@ -340,7 +393,7 @@ def main(argv: list[str] | None = None) -> str:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--quick", action="store_true", help="nominal and one sweep point only")
     ap.add_argument(
-        "--tasks", nargs="+", choices=["balance", "hop"], default=["balance", "hop"], help="tasks to compare"
+        "--tasks", nargs="+", choices=list(TASK_TITLES), default=list(TASK_TITLES), help="tasks to compare"
     )
     ap.add_argument("--no-gif", action="store_true")
     ap.add_argument(
@@ -353,6 +406,7 @@ def main(argv: list[str] | None = None) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    sequences = QUICK_SEQUENCES if args.quick else SEQUENCES
     models = args.models if args.models is not None else shipped_models()
     policies = load_policies(models)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -364,7 +418,9 @@ def main(argv: list[str] | None = None) -> str:
         f"{args.episodes} seeded episodes per policy and condition (seeds {args.seed}…), "
         "the same episodes for every policy. Hop targets cycle through "
         f"{HOP_LENGTHS} m; a hop succeeds when it lands, rebalances and is within "
-        f"{100 * HOP_TOLERANCE:g} cm of the request (Hop-v1's success, applied to every version).",
+        f"{100 * HOP_TOLERANCE:g} cm of the request (Hop-v1's success, applied to every version). "
+        f"HopSequence episodes hop {', '.join(str(q) for q in sequences)} m (cycled), and succeed "
+        "when every hop does.",
         "",
     ]
     printed = []
@@ -386,13 +442,13 @@ def main(argv: list[str] | None = None) -> str:
         for cond in task_conditions(task, args.quick):
             for p in pols:
                 bar.set_description(f"{task} · {cond.sweep} {cond.label} · {p.name}")
-                m = evaluate(p, task, cond, args.episodes, args.seed)
+                m = evaluate(p, task, cond, args.episodes, args.seed, sequences)
                 results.setdefault(cond.sweep, []).append((cond, p.name, summarise(task, m)))
                 bar.update()
         if task == args.tasks[-1]:
             bar.close()
         versions = sorted({env_of(p, task) for p in pols})
-        report += [f"## {task.capitalize()}", ""]
+        report += [f"## {TASK_TITLES[task]}", ""]
         envs = ", ".join(f"`{v}`" for v in versions)
         report += [f"Envs: {envs}; each policy acts in the version it was trained for (same episodes).", ""]
         for sweep, rows in results.items():
@@ -406,7 +462,7 @@ def main(argv: list[str] | None = None) -> str:
                 t = table(task, lrows)
                 report += [t, ""]
                 if sweep == "nominal":
-                    printed.append(f"{task.capitalize()} (nominal)\n{t}")
+                    printed.append(f"{TASK_TITLES[task]} (nominal)\n{t}")
             if sweep != "nominal":
                 fig, ax = plt.subplots(figsize=(6, 3.2))
                 labels = list(by_label)
@@ -415,7 +471,7 @@ def main(argv: list[str] | None = None) -> str:
                     ax.plot(labels, ys, "o-", label=name)
                 ax.set_ylim(-0.05, 1.05)
                 ax.set_ylabel("success rate")
-                ax.set_title(f"{task.capitalize()}: {sweep}")
+                ax.set_title(f"{TASK_TITLES[task]}: {sweep}")
                 ax.grid(alpha=0.3)
                 ax.legend(fontsize=7)
                 fig.tight_layout()
@@ -426,7 +482,7 @@ def main(argv: list[str] | None = None) -> str:
         if len(results) > 1:
             means = sweep_means(task, results)
             report += ["### Mean over the sweeps", "", means, ""]
-            printed.append(f"{task.capitalize()} (mean over the sweeps)\n{means}")
+            printed.append(f"{TASK_TITLES[task]} (mean over the sweeps)\n{means}")
     if not args.no_gif and "hop" in args.tasks:
         report += ["## One hop of each policy (0.5 m)", ""]
         for p in policies:

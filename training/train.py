@@ -289,6 +289,8 @@ def main(argv: list[str] | None = None) -> Path:
         raise SystemExit(
             "--residual-base, --residual-gate and --residual-hold shape a residual: add --residual SCALE"
         )
+    if args.residual > 0 and cfg.get("obs_filter"):
+        raise SystemExit("obs_filter is for a policy acting alone: it cannot be combined with --residual")
     if args.residual > 0 and cfg.get("error_integral"):
         # compare.py's residual reads the raw observation, and a held residual's integral
         # would step per hold: the two are not combined.
@@ -302,7 +304,7 @@ def main(argv: list[str] | None = None) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import hopper_env  # noqa: F401
-    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv, ResidualVecEnv
+    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv, ObservationFilterVecEnv, ResidualVecEnv
 
     torch.set_num_threads(args.threads)
     name = args.run_name or (
@@ -323,6 +325,10 @@ def main(argv: list[str] | None = None) -> Path:
             venv = ResidualVecEnv(
                 venv, scale=args.residual, robust=robust, gate=args.residual_gate, hold=args.residual_hold
             )
+        if cfg.get("obs_filter"):
+            # `obs_filter: {time_constant: T}`: the policy sees its measurements low-pass
+            # filtered (hopper_env.sb3.ObservationFilterVecEnv), as part of the agent.
+            venv = ObservationFilterVecEnv(venv, **cfg["obs_filter"])
         if cfg.get("error_integral"):
             # `error_integral: {bound: B, window: W}`: the policy also observes its balance
             # errors' integrals (hopper_env.sb3.ErrorIntegralVecEnv).
@@ -364,6 +370,7 @@ def main(argv: list[str] | None = None) -> Path:
             "eval_env_kwargs",
             "dagger",
             "error_integral",
+            "obs_filter",
             "freeze_normalization",
         )
     }

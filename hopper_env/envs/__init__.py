@@ -1,10 +1,12 @@
-"""Gymnasium environments: `hopper_env/Balance-v0`, `-v1` and `hopper_env/Hop-v0`, `-v1`."""
+"""Gymnasium environments: `hopper_env/Balance-v0`, `-v1`, `hopper_env/Hop-v0`, `-v1` and
+`hopper_env/HopSequence-v0`."""
 
-from hopper_env.envs.single import BalanceEnv, BalanceV1Env, HopEnv, HopperEnv, HopV1Env
+from hopper_env.envs.single import BalanceEnv, BalanceV1Env, HopEnv, HopperEnv, HopSequenceEnv, HopV1Env
 from hopper_env.envs.vector import (
     BalanceV1VectorEnv,
     BalanceVectorEnv,
     HopperVectorEnv,
+    HopSequenceVectorEnv,
     HopV1VectorEnv,
     HopVectorEnv,
 )
@@ -15,6 +17,8 @@ __all__ = [
     "BalanceV1VectorEnv",
     "BalanceVectorEnv",
     "HopEnv",
+    "HopSequenceEnv",
+    "HopSequenceVectorEnv",
     "HopV1Env",
     "HopV1VectorEnv",
     "HopVectorEnv",

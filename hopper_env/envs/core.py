@@ -43,10 +43,16 @@ def arguments_table() -> str:
         "|-----------|------|---------|------|-------------|",
         '| `render_mode` | str | None | — | "rgb_array" or "human" |',
     ]
+    names = {"balance": "Balance", "hop": "Hop", "hop_sequence": "HopSequence"}
     for o in TaskBatch.options():
-        b, h = fmt(o["default_balance"]), fmt(o["default_hop"])
-        default = b if b == h else f"Balance {b}; Hop {h}"
-        where = {"balance": "Balance: ", "hop": "Hop: ", None: ""}[o["task"]]
+        defaults = {name: fmt(o[f"default_{task}"]) for task, name in names.items()}
+        if len(set(defaults.values())) == 1:
+            default = defaults["Balance"]
+        else:
+            default = "; ".join(f"{name} {d}" for name, d in defaults.items())
+        # A Hop option applies to both hop tasks.
+        scopes = {None: "", "balance": "Balance: ", "hop": "Hop, HopSequence: "}
+        where = scopes.get(o["task"], "HopSequence: ")
         unit = "—" if o["unit"] == "-" else o["unit"]
         rows.append(f"| `{o['name']}` | {kinds[o['kind']]} | {default} | {unit} | {where}{o['doc']} |")
     return "\n".join("    " + r for r in rows)
@@ -141,6 +147,7 @@ U64_MAX = 2**64 - 1
 I64_MAX = 2**63 - 1
 HOP_MAX: float = TaskBatch.max_hop_length  # the core's `task::episode::check_target` bounds
 Q2_MAX: float = TaskBatch.max_target_q2
+MAX_HOPS: int = TaskBatch.max_hops
 
 
 def reject_masked(value: Any, name: str) -> None:
@@ -202,7 +209,7 @@ def check_target_value(t: float, task: str, params: Params, name: str) -> None:
     (balance) — the checks the Rust reset makes, made here before any env is reset."""
     if not np.isfinite(t):
         raise ValueError(f"{name} = {t} is not a valid target for this task: not finite")
-    if task == "hop":
+    if task in ("hop", "hop_sequence"):
         if not 0.0 < t <= HOP_MAX:
             raise ValueError(
                 f"{name} = {t} is not a valid target for this task: "
@@ -232,6 +239,24 @@ def check_targets(
     for i, t in enumerate(a):
         check_target_value(float(t), task, params, f"{name}[{i}]")
     return np.broadcast_to(a, (n,))
+
+
+def check_hop_lengths(value: Any, n: int, params: Params, name: str = "options['targets']") -> np.ndarray:
+    """HopSequence reset targets as float64 of shape (n, k): a sequence of k hop lengths
+    (the same for every env) or one row per env, 1 <= k <= MAX_HOPS, each checked."""
+    a = _real_array(value, name)
+    if a.ndim == 1:
+        a = np.broadcast_to(a, (n, a.shape[0]))
+    if a.ndim != 2 or a.shape[0] != n or not 1 <= a.shape[1] <= MAX_HOPS:
+        raise ValueError(
+            f"{name}: expected 1 to {MAX_HOPS} hop lengths, or shape ({n}, k) with k in that range; "
+            f"got shape {np.shape(value)}"
+        )
+    for i, row in enumerate(a):
+        for k, t in enumerate(row):
+            where = f"{name}[{k}]" if n == 1 else f"{name}[{i}][{k}]"
+            check_target_value(float(t), "hop_sequence", params, where)
+    return a
 
 
 def check_states(value: Any, shape: tuple[int, ...], name: str = "options['state']") -> np.ndarray:

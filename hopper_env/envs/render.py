@@ -61,7 +61,8 @@ class Renderer:
         ground = px(0.0, 0.0)[1]
         pg.draw.rect(surf, (200, 190, 170), pg.Rect(0, ground, WIDTH, HEIGHT - ground))
         pg.draw.line(surf, (90, 80, 60), (0, ground), (WIDTH, ground), 2)
-        if task == "hop":
+        hop = task in ("hop", "hop_sequence")
+        if hop:
             tx = px(x0 + data["target"], 0.0)[0]
             pg.draw.line(surf, (200, 40, 40), (tx, ground - 12), (tx, ground + 12), 3)
             sx = px(x0, 0.0)[0]
@@ -78,9 +79,10 @@ class Renderer:
             tip = (x + FORCE_SCALE * fx, y + FORCE_SCALE * fy)
             pg.draw.line(surf, (220, 120, 0), px(x, y), px(*tip), 3)
             pg.draw.circle(surf, (220, 120, 0), px(*tip), 3)
-        target = f"LH = {data['target']:.2f} m" if task == "hop" else f"q2d = {data['target']:+.2f} rad"
+        target = f"LH = {data['target']:.2f} m" if hop else f"q2d = {data['target']:+.2f} rad"
         phase = "stance" if fy > 0 else "flight"
-        parts = [label, f"{task.capitalize()} {target}", f"t = {data['time']:.2f} s", phase]
+        name = {"hop_sequence": "HopSequence"}.get(task, task.capitalize())
+        parts = [label, f"{name} {target}", f"t = {data['time']:.2f} s", phase]
         caption = "  ·  ".join(p for p in parts if p)
         if self.font is None:
             self.font = pg.font.Font(None, 22)

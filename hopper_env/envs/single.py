@@ -1,4 +1,5 @@
-"""The single environments: `hopper_env/Balance-v0`, `-v1` and `hopper_env/Hop-v0`, `-v1`."""
+"""The single environments: `hopper_env/Balance-v0`, `-v1`, `hopper_env/Hop-v0`, `-v1` and
+`hopper_env/HopSequence-v0`."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from hopper_env.envs.core import (
     action_space,
     arguments_table,
     check_actions,
+    check_hop_lengths,
     check_option_names,
     check_options,
     check_seed,
@@ -101,6 +103,8 @@ class HopperEnv(Snapshots, gym.Env[np.ndarray, np.ndarray]):
     task: ClassVar[str] = ""
     #: The env version (the `-vN` of its id): which observation it has.
     version: ClassVar[int] = 0
+    #: The keys `reset(options=...)` takes.
+    reset_options: ClassVar[tuple[str, ...]] = ("target", "state")
 
     def __init__(
         self, config: Mapping[str, Any] | str | None = None, *, render_mode: str | None = None, **options: Any
@@ -156,16 +160,18 @@ class HopperEnv(Snapshots, gym.Env[np.ndarray, np.ndarray]):
         # Everything is checked before anything changes (the random stream included).
         if seed is not None:
             seed = check_seed(seed)
-        options = check_options(options, ("target", "state"))
-        target, start = options.get("target"), options.get("state")
+        options = check_options(options, self.reset_options)
+        target, targets, start = options.get("target"), options.get("targets"), options.get("state")
         if target is not None:
             target = float(check_targets(target, 1, self.task, self._task.params)[0])
+        if targets is not None:
+            targets = [float(t) for t in check_hop_lengths(targets, 1, self._task.params)[0]]
         if start is not None:
             start = [float(v) for v in check_states(start, (9,))]
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**63))
-        self._task.reset(0, self._buf.obs, seed=seed, target=target, state=start)
+        self._task.reset(0, self._buf.obs, seed=seed, target=target, state=start, targets=targets)
         self._seeded = True
         self._needs_reset = False
         return self._buf.obs[0].copy(), {}
@@ -382,3 +388,97 @@ _HOP_V1_HISTORY = """    * v1: the observation gains the landing configuration's
 class HopV1Env(HopEnv):
     __doc__ = _v1_doc(HopEnv.__doc__ or "", "Hop", _HOP_V1_ROWS, 17, _HOP_V1_HISTORY)
     version = 1
+
+
+_HOP_SEQUENCE_ROWS = """    | 17 | the next hop's length (0 while the current hop is the last) | −3 | 3 | m |
+"""
+
+
+class HopSequenceEnv(HopV1Env):
+    __doc__ = (
+        """Hops of requested lengths back to back (`hopper_env/HopSequence-v0`).
+
+    ## Description
+
+    Hop-v1's hop, several times in one episode: the hopper starts balanced upright,
+    hops the first requested length, lands and rebalances upright, then hops the next
+    from where it stands, and so on; the episode succeeds when every hop has landed,
+    rebalanced and come within 3 cm (`hopper_env.HOP_TOLERANCE`) of its length. Each
+    hop is Hop-v1's task from the state the previous one left: the observation's foot
+    x, target and time are the current hop's, so a Hop-v1 policy can run a sequence
+    unchanged. `hopper_env.AnalyticPolicy` (the paper's controller, one planned hop
+    after another, as `AnalyticController.set_hops` does) is the baseline.
+
+    ## Action Space
+
+    As Hop-v1's: the knee torque as a fraction of `torque_limit`, in [−1, 1].
+
+    ## Observation Space
+
+    `Box(18,)` of float32: Hop-v1's 17 components, taken per hop, and one more.
+
+    | Num | Observation | Min | Max | Unit |
+    |-----|-------------|-----|-----|------|
+    | 0–10 | Hop-v1's (foot x relative to the current hop's start, y, q1, q2, rates, contact, X, L) | | | |
+    | 11 | target: the current hop's length LH | −3 | 3 | m |
+    | 12–15 | Hop-v1's landing-configuration errors, q1d and Ẋ | | | |
+    | 16 | time since the current hop began (the episode start, then each rebalance) | 0 | 1000 | s |
+"""
+        + _HOP_SEQUENCE_ROWS
+        + """
+    Sensor noise, saturation and bounds as in Hop-v1 (`help(hopper_env.envs.HopV1Env)`).
+
+    ## Reset options
+
+    `reset(seed=..., options={"targets": [0.5, 0.3, 0.7], "state": s})`: `targets` fixes
+    the hop lengths of this episode, 1 to `TaskBatch.max_hops` (16) of them (and so how
+    many hops it has; without it `hops` lengths are drawn from `hop_range`); `state` as in
+    Hop-v1. Everything is checked before anything is reset.
+
+    ## Rewards
+
+    Hop-v1's terms, per hop: `reward_error` = −w_error |x − LH| of the current hop;
+    `reward_terminal` = success_bonus (1 − min(1, |hop error| / 0.1 m)) each time a hop
+    rebalances, −fall_penalty on a fall or a diverged simulation.
+
+    ## Starting State
+
+    At rest balanced upright on the ground; hop lengths `LH ~ U(hop_range)`, `hops` of
+    them (or `options["targets"]`).
+
+    ## Episode End
+
+    ### Termination
+    1. The last hop has landed and rebalanced upright to within `balanced_tol`; a hop
+       that rebalances off target does not end the episode (the next one starts), but
+       the episode then fails.
+    2. Fall: the knee or the head touches the ground.
+    3. Diverged simulation (`info["diverged"]`).
+
+    ### Truncation
+    After `episode_length` seconds (default 36 s = 12 s per hop of the default 3; raise
+    it with `hops` or longer `targets`).
+
+    At the end of an episode `info` holds: `hops_done` (hops landed and rebalanced),
+    `hop_length` (the whole distance from the episode's start) [m], `hop_error` (the
+    largest |hop length − LH| over the hops, the unfinished one included) [m],
+    `flight_time`, `slip_liftoff`, `slip_landing`, `time_to_rebalance` (the last hop's),
+    `fell`, `diverged`, `success` (every hop within 3 cm), `peak_torque`, `energy_used`,
+    `episode_return`, `episode_length`. The single env's `hop_results()` gives each
+    hop's requested and measured length.
+"""
+        + _ARGS_DOC
+        + """
+    ## Version History
+
+    * v0: initial version.
+    """
+    )
+    task = "hop_sequence"
+    version = 0
+    reset_options = ("targets", "state")
+
+    def hop_results(self) -> tuple[list[float], list[float]]:
+        """`(requested, landed)`: this episode's hop lengths, and the measured lengths of the
+        hops that have rebalanced so far, in order [m]."""
+        return self._task.hops(0)

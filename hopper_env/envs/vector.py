@@ -21,6 +21,7 @@ from hopper_env.envs.core import (
     Snapshots,
     action_space,
     check_actions,
+    check_hop_lengths,
     check_int,
     check_option_names,
     check_options,
@@ -32,7 +33,7 @@ from hopper_env.envs.core import (
     reject_masked,
 )
 from hopper_env.envs.render import Renderer
-from hopper_env.envs.single import BalanceEnv, BalanceV1Env, HopEnv, HopV1Env
+from hopper_env.envs.single import BalanceEnv, BalanceV1Env, HopEnv, HopSequenceEnv, HopV1Env
 
 
 class HopperVectorEnv(Snapshots, VectorEnv):
@@ -56,7 +57,8 @@ class HopperVectorEnv(Snapshots, VectorEnv):
 
     `reset` takes `seed` (an int, or one int or None per env; every derived seed must be
     in [0, 2**64 − 1]) and the options of the single env, `target` (a number or one per
-    env) and `state` (shape (num_envs, 9)), plus `reset_mask` (bool, shape (num_envs,)):
+    env; HopSequence: `targets`, a list of hop lengths for every env or shape
+    (num_envs, k)) and `state` (shape (num_envs, 9)), plus `reset_mask` (bool, shape (num_envs,)):
     reset only those envs. Everything is checked before any env is reset, so a bad seed,
     option or target raises TypeError or ValueError naming it and changes nothing. `step`
     raises `gymnasium.error.ResetNeeded` until every env has been reset once.
@@ -80,6 +82,8 @@ class HopperVectorEnv(Snapshots, VectorEnv):
     task: ClassVar[str] = ""
     #: The env version (the `-vN` of its id): which observation it has.
     version: ClassVar[int] = 0
+    #: The single env's `reset(options=...)` keys (`reset_mask` comes on top).
+    reset_options: ClassVar[tuple[str, ...]] = ("target", "state")
 
     def __init__(
         self,
@@ -139,12 +143,16 @@ class HopperVectorEnv(Snapshots, VectorEnv):
         # a bad seed, option or target raises and leaves every env as it was.
         n = self.num_envs
         base_seed, seeds = self._check_seeds(seed)
-        options = check_options(options, ("target", "state", "reset_mask"))
-        target, reset_mask, states = (options.get(k) for k in ("target", "reset_mask", "state"))
+        options = check_options(options, (*self.reset_options, "reset_mask"))
+        target, targets, reset_mask, states = (
+            options.get(k) for k in ("target", "targets", "reset_mask", "state")
+        )
         if states is not None:
             states = check_states(states, (n, 9))
         if target is not None:
             target = check_targets(target, n, self.task, self._task.params)
+        if targets is not None:
+            targets = check_hop_lengths(targets, n, self._task.params)
         mask = np.ones(n, bool) if reset_mask is None else check_reset_mask(reset_mask, n)
         super().reset(seed=base_seed)
         if seeds is None:
@@ -154,8 +162,9 @@ class HopperVectorEnv(Snapshots, VectorEnv):
                 seeds = [base + i for i in range(n)]
         for i in np.flatnonzero(mask):
             t = None if target is None else float(target[i])
+            ts = None if targets is None else [float(v) for v in targets[i]]
             s0 = None if states is None else [float(v) for v in states[i]]
-            self._task.reset(int(i), self._buf.obs, seed=seeds[i], target=t, state=s0)
+            self._task.reset(int(i), self._buf.obs, seed=seeds[i], target=t, state=s0, targets=ts)
         self._reset_once = True
         self._was_reset |= mask
         self._ended &= ~mask
@@ -263,3 +272,10 @@ class HopVectorEnv(HopperVectorEnv):
 class HopV1VectorEnv(HopVectorEnv):
     __doc__ = (HopperVectorEnv.__doc__ or "") + "\n    Task: " + (HopV1Env.__doc__ or "").split("\n")[0]
     version = 1
+
+
+class HopSequenceVectorEnv(HopperVectorEnv):
+    __doc__ = (HopperVectorEnv.__doc__ or "") + "\n    Task: " + (HopSequenceEnv.__doc__ or "").split("\n")[0]
+    task = "hop_sequence"
+    version = 0
+    reset_options = HopSequenceEnv.reset_options

@@ -75,7 +75,7 @@ fn main() {
             for k in 0..EPISODES {
                 let mut env = Env::new(m, k);
                 env.seed(1000 + k as u64);
-                env.reset(&cfg, None).expect("a valid episode");
+                env.reset(&cfg, &[]).expect("a valid episode");
                 let (q1d, q2d) = env.ep.q_target;
                 let gains = BalanceGains::with_spread(&m, q1d, q2d, spread).expect("balanced target");
                 let mut slipped = false;

@@ -383,7 +383,7 @@ fn adaptive_balance_recovers_on_a_heavier_robot() {
         for k in 0..40 {
             let mut env = Env::new(m, k);
             env.seed(1000 + k as u64);
-            env.reset(&cfg, None).unwrap();
+            env.reset(&cfg, &[]).unwrap();
             policy.set_task(0, Task::Balance { q2: env.ep.q_target.1 }).unwrap();
             for _ in 0..cfg.max_steps() {
                 let s = *env.sys.state();

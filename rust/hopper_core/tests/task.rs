@@ -171,16 +171,7 @@ fn hop_success_after_a_flight_ends_the_episode_with_the_scaled_bonus() {
     // hops 0.5 m, lands and rebalances: the episode terminates with the bonus scaled
     // by the hop error.
     let cfg = TaskConfig::hop();
-    let run = RunConfig {
-        control_period: cfg.control_period,
-        torque_limit: cfg.torque_limit,
-        ..RunConfig::default()
-    };
-    let planner =
-        Arc::new(HopPlanner::new(Model::default(), PlannerConfig { run, ..PlannerConfig::default() }));
-    let pc =
-        PolicyConfig { control_period: cfg.control_period, torque_limit: cfg.torque_limit, identify: None };
-    let mut policy = AnalyticPolicy::new(1, planner, pc).unwrap();
+    let mut policy = analytic(&cfg);
     policy.set_task(0, Task::Hop(HopRequest::upright(0.5))).unwrap();
     let mut b = EnvBatch::new(1, cfg, 1).unwrap();
     let mut bufs = Bufs::new(&b);
@@ -205,11 +196,100 @@ fn hop_success_after_a_flight_ends_the_episode_with_the_scaled_bonus() {
     assert_eq!(bufs.term("reward_alive"), 0.0);
 }
 
+/// A policy planned at `cfg`'s control rate and torque limit, on the nominal model.
+fn analytic(cfg: &TaskConfig) -> AnalyticPolicy {
+    let run = RunConfig {
+        control_period: cfg.control_period,
+        torque_limit: cfg.torque_limit,
+        ..RunConfig::default()
+    };
+    let planner =
+        Arc::new(HopPlanner::new(Model::default(), PlannerConfig { run, ..PlannerConfig::default() }));
+    let pc =
+        PolicyConfig { control_period: cfg.control_period, torque_limit: cfg.torque_limit, identify: None };
+    AnalyticPolicy::new(1, planner, pc).unwrap()
+}
+
+#[test]
+fn hop_sequence_starts_each_hop_where_the_last_one_rebalanced() {
+    // The controller's own sequence (`set_hops`) through the HopSequence task: each
+    // rebalanced hop pays its bonus without ending the episode, and the observation's
+    // x, target, time and next target switch to the next hop at that step.
+    use hopper_core::task::observation::{NEXT_TARGET, TARGET, TIME, X};
+    let cfg = TaskConfig::hop_sequence();
+    let lengths = [0.4, 0.6];
+    let mut policy = analytic(&cfg);
+    policy.set_hops(0, &lengths, 0.0, 0.0).unwrap();
+    let mut b = EnvBatch::new(1, cfg, 1).unwrap();
+    let mut bufs = Bufs::new(&b);
+    b.reset_with(0, Some(3), &lengths, None, &mut bufs.0.obs).unwrap();
+    assert_eq!((bufs.obs[TARGET], bufs.obs[NEXT_TARGET], bufs.obs[TIME]), (0.4, 0.6, 0.0));
+    let mut switched_at = None;
+    for k in 1..=cfg.max_steps() {
+        let contact = b.contact_force(0).1 > 0.0;
+        let a = policy.act_state(0, b.state(0), contact) / cfg.torque_limit;
+        bufs.step(&mut b, &[a]);
+        if bufs.ended[0] {
+            break;
+        }
+        if switched_at.is_none() && bufs.obs[TARGET] == 0.6 {
+            switched_at = Some(k);
+            let first = b.hops(0).1[0];
+            assert!((first - 0.4).abs() < 0.03, "first hop {first}");
+            let bonus = cfg.success_bonus * (1.0 - ((first - 0.4).abs() / 0.1).min(1.0));
+            assert!((bufs.term("reward_terminal") - bonus).abs() < 1e-9);
+            assert_eq!((bufs.obs[X], bufs.obs[TIME], bufs.obs[NEXT_TARGET]), (0.0, 0.0, 0.0));
+            assert!(!bufs.terminated[0]);
+        } else if let Some(k0) = switched_at {
+            let t = (k - k0) as Real * cfg.control_period;
+            assert!((bufs.obs[TIME] as Real - t).abs() < 1e-5, "time {} at step {k}", bufs.obs[TIME]);
+        }
+    }
+    assert!(switched_at.is_some() && bufs.terminated[0], "{:?}", bufs.metrics);
+    let (requested, landed) = b.hops(0);
+    assert_eq!(requested, lengths);
+    assert_eq!(landed.len(), 2);
+    assert_eq!(bufs.metric("success"), 1.0);
+    assert_eq!(bufs.metric("hops_done"), 2.0);
+    // The whole distance is the hops' sum; the error is the worst hop's.
+    assert!((bufs.metric("hop_length") - (landed[0] + landed[1])).abs() < 1e-12);
+    let worst = (landed[0] - 0.4).abs().max((landed[1] - 0.6).abs());
+    assert_eq!(bufs.metric("hop_error"), worst);
+    assert!(worst < 0.03, "{landed:?}");
+}
+
+#[test]
+fn hop_sequence_options_and_targets_are_checked() {
+    use hopper_core::task::{OptionValue, MAX_HOPS};
+    let mut c = TaskConfig::hop_sequence();
+    c.set("hops", OptionValue::Number(2.5)).unwrap();
+    assert!(c.validate().is_err(), "a fraction of a hop");
+    let mut h = TaskConfig::hop();
+    h.set("hops", OptionValue::Number(2.0)).unwrap();
+    assert!(h.validate().is_err(), "Hop hops once");
+    let mut b = EnvBatch::new(1, TaskConfig::hop_sequence(), 1).unwrap();
+    let mut obs = vec![0.0f32; b.config().obs_dim()];
+    assert!(b.reset_with(0, Some(1), &[0.5; MAX_HOPS + 1], None, &mut obs).is_err());
+    assert!(b.reset_with(0, Some(1), &[0.5, -0.1], None, &mut obs).is_err());
+    let mut hop = EnvBatch::new(1, TaskConfig::hop(), 1).unwrap();
+    let mut obs = vec![0.0f32; hop.config().obs_dim()];
+    assert!(hop.reset_with(0, Some(1), &[0.5, 0.5], None, &mut obs).is_err(), "Hop has one target");
+    // Without targets, `hops` lengths are drawn from `hop_range`.
+    let mut b = EnvBatch::new(1, TaskConfig { hops: 5.0, ..TaskConfig::hop_sequence() }, 1).unwrap();
+    let mut obs = vec![0.0f32; b.config().obs_dim()];
+    b.reset_with(0, Some(1), &[], None, &mut obs).unwrap();
+    let (requested, landed) = b.hops(0);
+    assert!(requested.len() == 5 && landed.is_empty());
+    assert!(requested.iter().all(|l| (0.3..0.7).contains(l)), "{requested:?}");
+}
+
 #[test]
 fn versions_set_the_observation_size_and_reset_checks_it() {
     use hopper_core::task::{observation, TaskKind};
     assert!(TaskConfig::for_version(TaskKind::Hop, 2).is_err());
-    assert_eq!(TaskConfig::for_version(TaskKind::Hop, 1).unwrap().obs_dim(), observation::DIM);
+    assert_eq!(TaskConfig::for_version(TaskKind::Hop, 1).unwrap().obs_dim(), observation::DIM_HOP_V1);
+    assert!(TaskConfig::for_version(TaskKind::HopSequence, 1).is_err());
+    assert_eq!(TaskConfig::for_version(TaskKind::HopSequence, 0).unwrap().obs_dim(), observation::DIM);
     let cfg = TaskConfig::for_version(TaskKind::Balance, 1).unwrap();
     assert_eq!(cfg.obs_dim(), observation::DIM_V1);
     let mut b = EnvBatch::new(1, cfg, 1).unwrap();

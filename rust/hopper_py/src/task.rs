@@ -54,10 +54,11 @@ fn config_from(kind: TaskKind, version: u32, options: Option<&Bound<'_, PyDict>>
     Ok(c)
 }
 
-/// A task name from Python: `"balance"` or `"hop"`.
+/// A task name from Python: `"balance"`, `"hop"` or `"hop_sequence"`.
 fn task_arg(task: &str) -> PyResult<TaskKind> {
-    TaskKind::from_name(task)
-        .ok_or_else(|| PyValueError::new_err(format!("task must be 'balance' or 'hop', got {task:?}")))
+    TaskKind::from_name(task).ok_or_else(|| {
+        PyValueError::new_err(format!("task must be 'balance', 'hop' or 'hop_sequence', got {task:?}"))
+    })
 }
 
 /// An env version from Python: a non-negative int that fits `u32`.
@@ -163,7 +164,7 @@ impl PyTaskBatch {
         self.batch.config().obs_dim()
     }
 
-    /// The env version the batch was made for (0 or 1; see the env docstrings).
+    /// The env version the batch was made for (see the env docstrings).
     #[getter]
     fn version(&self) -> u32 {
         self.batch.config().version
@@ -191,6 +192,12 @@ impl PyTaskBatch {
     #[classattr]
     fn max_hop_length() -> Real {
         hopper_core::task::episode::MAX_HOP_LENGTH
+    }
+
+    /// Most hops a HopSequence episode may ask for.
+    #[classattr]
+    fn max_hops() -> usize {
+        hopper_core::task::MAX_HOPS
     }
 
     /// Largest |q2d| a Balance target may ask for [rad].
@@ -288,11 +295,11 @@ impl PyTaskBatch {
     }
 
     /// The option table: one dict per option (`name`, `kind`, `unit`, `task`, `doc`,
-    /// and the defaults of each task, `default_balance` and `default_hop`), from which
-    /// the env docstrings' Arguments tables are made.
+    /// and the defaults of each task, `default_balance`, `default_hop` and
+    /// `default_hop_sequence`), from which the env docstrings' Arguments tables are made.
     #[staticmethod]
     fn options<'py>(py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
-        let defaults = [TaskConfig::balance(), TaskConfig::hop()];
+        let defaults = TaskKind::ALL.map(TaskConfig::defaults);
         OPTIONS
             .iter()
             .map(|opt| {
@@ -307,11 +314,12 @@ impl PyTaskBatch {
                 d.set_item("unit", opt.unit)?;
                 d.set_item("task", opt.task.map(|t| t.name()))?;
                 d.set_item("doc", opt.doc)?;
-                for (key, cfg) in ["default_balance", "default_hop"].iter().zip(&defaults) {
+                for (kind, cfg) in TaskKind::ALL.iter().zip(&defaults) {
+                    let key = format!("default_{}", kind.name());
                     match (opt.get)(cfg) {
-                        OptionValue::Number(v) => d.set_item(key, v)?,
-                        OptionValue::Range(a, b) => d.set_item(key, (a, b))?,
-                        OptionValue::Params(p) => d.set_item(key, PyParams { inner: p })?,
+                        OptionValue::Number(v) => d.set_item(&key, v)?,
+                        OptionValue::Range(a, b) => d.set_item(&key, (a, b))?,
+                        OptionValue::Params(p) => d.set_item(&key, PyParams { inner: p })?,
                     }
                 }
                 Ok(d)
@@ -320,8 +328,9 @@ impl PyTaskBatch {
     }
 
     /// Resets env `index` (seed re-seeds its stream; target fixes the hop length or the
-    /// target knee angle) and writes its first observation into row `index` of `obs`.
-    #[pyo3(signature = (index, obs, seed=None, target=None, state=None))]
+    /// target knee angle; targets, HopSequence only, the hop lengths, and so how many
+    /// hops) and writes its first observation into row `index` of `obs`.
+    #[pyo3(signature = (index, obs, seed=None, target=None, state=None, targets=None))]
     fn reset(
         &mut self,
         index: Int,
@@ -329,7 +338,14 @@ impl PyTaskBatch {
         seed: Option<Int>,
         target: Option<Real>,
         state: Option<[Real; 9]>,
+        targets: Option<Vec<Real>>,
     ) -> PyResult<()> {
+        let targets = match (target, targets) {
+            (Some(_), Some(_)) => return Err(PyValueError::new_err("give target or targets, not both")),
+            (Some(t), None) => vec![t],
+            (None, Some(ts)) if ts.is_empty() => return Err(PyValueError::new_err("targets: is empty")),
+            (None, ts) => ts.unwrap_or_default(),
+        };
         let n = self.batch.len();
         let i = index.index(n)?;
         let seed = seed.map(|s| s.seed("seed")).transpose()?;
@@ -338,7 +354,9 @@ impl PyTaskBatch {
         let mut w = obs.try_readwrite().map_err(|e| PyValueError::new_err(format!("obs: {e}")))?;
         let slice = w.as_slice_mut().map_err(|_| PyValueError::new_err("obs: must be contiguous"))?;
         let start = state.map(|s| hopper_core::State::from_column_slice(&s));
-        self.batch.reset(i, seed, target, start.as_ref(), &mut slice[i * d..(i + 1) * d]).map_err(to_py_err)
+        self.batch
+            .reset_with(i, seed, &targets, start.as_ref(), &mut slice[i * d..(i + 1) * d])
+            .map_err(to_py_err)
     }
 
     /// One control period for all envs; every buffer is written in place. Nothing is
@@ -422,6 +440,14 @@ impl PyTaskBatch {
         d.set_item("l2", p.l2)?;
         d.set_item("mu", p.mu)?;
         Ok(d)
+    }
+
+    /// Hop tasks: `(requested, landed)` of env `index`'s episode, the requested hop
+    /// lengths and the lengths of the hops that have rebalanced so far, in order [m].
+    fn hops(&self, index: Int) -> PyResult<(Vec<Real>, Vec<Real>)> {
+        let i = index.index(self.batch.len())?;
+        let (requested, landed) = self.batch.hops(i);
+        Ok((requested.to_vec(), landed.to_vec()))
     }
 
     /// Parameters env `index` runs this episode (after randomisation).

@@ -18,26 +18,45 @@ pub enum TaskKind {
     Balance,
     /// Hop a requested length, land and rebalance.
     Hop,
+    /// Hops of requested lengths back to back, each landing rebalanced before the next.
+    HopSequence,
 }
 
 impl TaskKind {
-    /// The task's name in the bindings: `"balance"` or `"hop"`.
+    /// Every task, in the order the docs list them.
+    pub const ALL: [TaskKind; 3] = [TaskKind::Balance, TaskKind::Hop, TaskKind::HopSequence];
+
+    /// The task's name in the bindings: `"balance"`, `"hop"` or `"hop_sequence"`.
     pub fn name(self) -> &'static str {
         match self {
             TaskKind::Balance => "balance",
             TaskKind::Hop => "hop",
+            TaskKind::HopSequence => "hop_sequence",
         }
     }
 
     /// The task named `name`, if there is one.
     pub fn from_name(name: &str) -> Option<TaskKind> {
-        match name {
-            "balance" => Some(TaskKind::Balance),
-            "hop" => Some(TaskKind::Hop),
-            _ => None,
+        TaskKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// Whether its episodes are hops (one, or a sequence): a hop length as the target,
+    /// landing upright, the hop options.
+    pub fn is_hop(self) -> bool {
+        matches!(self, TaskKind::Hop | TaskKind::HopSequence)
+    }
+
+    /// The newest env version of the task.
+    pub fn latest_version(self) -> u32 {
+        match self {
+            TaskKind::Balance | TaskKind::Hop => 1,
+            TaskKind::HopSequence => 0,
         }
     }
 }
+
+/// Most hops one HopSequence episode may ask for.
+pub const MAX_HOPS: usize = 16;
 
 /// Everything that defines a task. Each option's meaning, unit and check are in
 /// [`OPTIONS`]; the defaults are [`TaskConfig::balance`] and [`TaskConfig::hop`].
@@ -83,8 +102,11 @@ pub struct TaskConfig {
     pub push_rate: Real,
     /// Balance: push impulse magnitude range [N s].
     pub push_impulse: (Real, Real),
-    /// Hop: target length drawn from this range \[m\].
+    /// Hop: target length drawn from this range \[m\] (HopSequence: each hop's).
     pub hop_range: (Real, Real),
+    /// HopSequence: hops per episode (a whole number, 1 to [`MAX_HOPS`]; 1 for the
+    /// other tasks). A real so that it goes through the option table like the others.
+    pub hops: Real,
     /// Balance error ([`balance_error`](crate::controller::balance::balance_error)) that
     /// counts as balanced.
     pub balanced_tol: Real,
@@ -132,6 +154,7 @@ impl TaskConfig {
             push_rate: 0.0,
             push_impulse: (2.0, 6.0),
             hop_range: (0.3, 0.7),
+            hops: 1.0,
             balanced_tol: 1e-2,
             w_alive: 1.0,
             w_error: 1.0,
@@ -155,17 +178,28 @@ impl TaskConfig {
         }
     }
 
+    /// The HopSequence task's defaults: Hop's, three hops, 12 s each.
+    pub fn hop_sequence() -> TaskConfig {
+        TaskConfig { kind: TaskKind::HopSequence, hops: 3.0, episode_length: 36.0, ..TaskConfig::hop() }
+    }
+
     /// The defaults of `kind`.
     pub fn defaults(kind: TaskKind) -> TaskConfig {
         match kind {
             TaskKind::Balance => TaskConfig::balance(),
             TaskKind::Hop => TaskConfig::hop(),
+            TaskKind::HopSequence => TaskConfig::hop_sequence(),
         }
     }
 
-    /// The defaults of `kind` at env version `version` (0 or 1).
+    /// Hops per episode ([`TaskConfig::hops`]; validated to be a whole number).
+    pub fn n_hops(&self) -> usize {
+        self.hops as usize
+    }
+
+    /// The defaults of `kind` at env version `version` (up to [`TaskKind::latest_version`]).
     pub fn for_version(kind: TaskKind, version: u32) -> Result<TaskConfig> {
-        let latest = 1;
+        let latest = kind.latest_version();
         if version > latest {
             return Err(Error::InvalidConfig {
                 name: "version",
@@ -211,6 +245,16 @@ impl TaskConfig {
         SimConfig { dt: self.dt, ..SimConfig::default() }.validate()?;
         for opt in OPTIONS {
             opt.check.apply(opt.name, (opt.get)(self))?;
+        }
+        if self.kind != TaskKind::HopSequence && self.hops != 1.0 {
+            return Err(Error::InvalidConfig {
+                name: "hops",
+                reason: format!(
+                    "only HopSequence hops more than once, got {} for {}",
+                    self.hops,
+                    self.kind.name()
+                ),
+            });
         }
         let sub = self.control_period / self.dt;
         if sub > MAX_SUBSTEPS as Real {
@@ -296,6 +340,8 @@ pub enum Check {
     Above(Real, Real),
     /// A number in `[lo, hi]`.
     Between(Real, Real),
+    /// A whole number in `[lo, hi]`.
+    Count(Real, Real),
 }
 
 impl Check {
@@ -337,6 +383,14 @@ impl Check {
                     bad(format!("must be in [{lo:?}, {hi:?}], got {x:?}"))
                 }
             }
+            Check::Count(lo, hi) => {
+                let x = v.number();
+                if x.is_finite() && x >= lo && x <= hi && x.fract() == 0.0 {
+                    Ok(())
+                } else {
+                    bad(format!("must be a whole number in [{lo}, {hi}], got {x:?}"))
+                }
+            }
             Check::Within(lo, hi) => {
                 let (a, b) = v.range();
                 if a.is_finite() && b.is_finite() && a <= b && a >= lo && b <= hi {
@@ -358,7 +412,7 @@ pub struct TaskOption {
     pub kind: OptionKind,
     /// Unit, as printed in the docs (`-` where dimensionless).
     pub unit: &'static str,
-    /// The task it applies to; `None` for both.
+    /// The task it applies to (`Hop`: both hop tasks); `None` for all.
     pub task: Option<TaskKind>,
     /// One-line meaning, as printed in the docs.
     pub doc: &'static str,
@@ -395,6 +449,7 @@ macro_rules! task_options {
 use OptionValue::{Number as N, Range as R};
 const BALANCE: Option<TaskKind> = Some(TaskKind::Balance);
 const HOP: Option<TaskKind> = Some(TaskKind::Hop);
+const HOP_SEQUENCE: Option<TaskKind> = Some(TaskKind::HopSequence);
 
 task_options! {
     "control_rate": Number, "Hz", None, Check::Between(1.0, 1e5),
@@ -439,6 +494,9 @@ task_options! {
         |c| R(c.push_impulse.0, c.push_impulse.1), |c, v| c.push_impulse = v.range();
     "hop_range": Range, "m", HOP, Check::Within(0.0, MAX_HOP_LENGTH), "target hop length range",
         |c| R(c.hop_range.0, c.hop_range.1), |c, v| c.hop_range = v.range();
+    "hops": Number, "-", HOP_SEQUENCE, Check::Count(1.0, MAX_HOPS as Real),
+        "hops per episode, back to back, each length drawn from `hop_range` (`reset(options={\"targets\": [...]})` fixes them)",
+        |c| N(c.hops), |c, v| c.hops = v.number();
     "balanced_tol": Number, "-", None, Check::Above(0.0, 10.0), "‖(q1 − q1d, q2 − q2d, q̇1, q̇2)‖ that counts as balanced",
         |c| N(c.balanced_tol), |c, v| c.balanced_tol = v.number();
     "w_alive": Number, "-", None, Check::Between(0.0, 1e6), "reward per step alive",
@@ -463,7 +521,7 @@ mod tests {
 
     #[test]
     fn every_option_round_trips_and_is_checked_by_name() {
-        for kind in [TaskKind::Balance, TaskKind::Hop] {
+        for kind in TaskKind::ALL {
             let d = TaskConfig::defaults(kind);
             d.validate().unwrap();
             for opt in OPTIONS {

@@ -15,7 +15,7 @@ use crate::params::Model;
 use crate::state::{self, State};
 use crate::system::{Group, System};
 
-use super::config::{TaskConfig, TaskKind};
+use super::config::{TaskConfig, TaskKind, MAX_HOPS};
 use super::observation::{self, SensorNoise};
 use super::reward::{hop_success_bonus, RewardTerms};
 use super::termination::{balance_lost, Termination};
@@ -27,9 +27,10 @@ pub struct Episode {
     pub steps: usize,
     /// Sum of rewards.
     pub ret: Real,
-    /// Foot x at the start: the origin of the observation's x and of the hop length \[m\].
+    /// Foot x at the start (HopSequence: of the current hop): the origin of the
+    /// observation's x and of the hop length \[m\].
     pub x_start: Real,
-    /// Hop length LH \[m\] (Hop) or target knee angle q2d \[rad\] (Balance).
+    /// Hop length LH \[m\] (the current hop's) or target knee angle q2d \[rad\] (Balance).
     pub target: Real,
     /// The balanced configuration `(q1d, q2d)` to recover or to land in.
     pub q_target: (Real, Real),
@@ -49,20 +50,39 @@ pub struct Episode {
     pub diverged: bool,
     /// Time of the next push \[s\].
     pub next_push: Real,
-    /// Hop: |hop length − LH| when it rebalanced \[m\].
-    pub landed_error: Option<Real>,
+    /// Hops: the requested lengths, in order (the first `n_hops`; Hop: one, `target`).
+    pub targets: [Real; MAX_HOPS],
+    /// Hops: how many this episode asks for.
+    pub n_hops: usize,
+    /// Hops: the lengths of the hops that have rebalanced, in order (the first `hops_done`).
+    pub hop_lengths: [Real; MAX_HOPS],
+    /// Hops: how many have landed and rebalanced; the current hop is `targets[hops_done]`.
+    pub hops_done: usize,
+    /// Hops: the largest |hop length − LH| of the hops that have rebalanced \[m\].
+    pub worst_error: Real,
+    /// Foot x at the start of the episode (`x_start` is the current hop's) \[m\].
+    pub x_origin: Real,
+    /// Control step at which the current hop began: the origin of the observed time.
+    pub hop_start_step: usize,
 }
 
 impl Episode {
     /// Whether the episode counts as a success so far. Hop-v0: rebalanced after a
     /// flight, wherever it landed; Hop-v1: rebalanced within [`HOP_TOLERANCE`] of the
-    /// requested length (the hop the task asks for).
+    /// requested length (the hop the task asks for); HopSequence: every hop so.
     pub fn success(&self, cfg: &TaskConfig) -> bool {
         match cfg.kind {
             TaskKind::Hop if cfg.version == 0 => self.hop.rebalanced.is_some(),
-            TaskKind::Hop => self.landed_error.is_some_and(|e| e <= HOP_TOLERANCE),
+            TaskKind::Hop | TaskKind::HopSequence => {
+                self.hops_done == self.n_hops && self.worst_error <= HOP_TOLERANCE
+            }
             TaskKind::Balance => self.recovered_at.is_some() && !self.fell && !self.diverged,
         }
+    }
+
+    /// Hops: the length the current hop has covered so far \[m\].
+    pub fn hop_length_so_far(&self, x: Real) -> Real {
+        x - self.x_start
     }
 }
 
@@ -127,8 +147,9 @@ impl Env {
     }
 
     /// Starts a new episode: draws this episode's model (mass and friction
-    /// randomisation), its target and its start state. `target` fixes the target.
-    pub fn reset(&mut self, cfg: &TaskConfig, target: Option<Real>) -> Result<()> {
+    /// randomisation), its target(s) and its start state. Non-empty `targets` fix the
+    /// target (HopSequence: the hop lengths, and so how many hops; checked by the caller).
+    pub fn reset(&mut self, cfg: &TaskConfig, targets: &[Real]) -> Result<()> {
         let rng = &mut self.rng;
         // A fixed factor (the default) draws nothing: streams stay as they were.
         let mut p = cfg.params.with_mass_factor(uniform(rng, cfg.mass_factor));
@@ -146,7 +167,7 @@ impl Env {
         let z = model.resting_penetration();
         let s = match cfg.kind {
             TaskKind::Balance => {
-                let q2d = target.unwrap_or_else(|| uniform(rng, cfg.q2_range));
+                let q2d = targets.first().copied().unwrap_or_else(|| uniform(rng, cfg.q2_range));
                 let q1d = balanced_q1(&nominal, q2d);
                 let da = cfg.angle_perturbation;
                 let dv = cfg.velocity_perturbation;
@@ -158,8 +179,12 @@ impl Env {
                 ep.q_target = (q1d, q2d);
                 s
             }
-            TaskKind::Hop => {
-                ep.target = target.unwrap_or_else(|| uniform(rng, cfg.hop_range));
+            TaskKind::Hop | TaskKind::HopSequence => {
+                ep.n_hops = if targets.is_empty() { cfg.n_hops() } else { targets.len() };
+                for k in 0..ep.n_hops {
+                    ep.targets[k] = targets.get(k).copied().unwrap_or_else(|| uniform(rng, cfg.hop_range));
+                }
+                ep.target = ep.targets[0];
                 ep.q_target = (balanced_q1(&nominal, 0.0), 0.0);
                 state::at_rest(0.0, -z, ep.q_target.0, 0.0)
             }
@@ -168,6 +193,7 @@ impl Env {
         let mut sys = System::new(model);
         sys.set_state(&s, 0)?;
         ep.x_start = s[state::X];
+        ep.x_origin = ep.x_start;
         self.sys = sys;
         self.ep = ep;
         self.done = false;
@@ -178,6 +204,7 @@ impl Env {
     pub fn set_start(&mut self, s: &State, index: usize) -> Result<()> {
         self.sys.set_state(s, index)?;
         self.ep.x_start = s[state::X];
+        self.ep.x_origin = self.ep.x_start;
         Ok(())
     }
 
@@ -187,8 +214,14 @@ impl Env {
         let goal = observation::Goal {
             x_start: self.ep.x_start,
             target: self.ep.target,
+            next_target: self
+                .ep
+                .targets
+                .get(self.ep.hops_done + 1)
+                .copied()
+                .filter(|_| cfg.kind == TaskKind::HopSequence && self.ep.hops_done + 1 < self.ep.n_hops),
             q_target: self.ep.q_target,
-            time: self.ep.steps as Real * cfg.control_period,
+            time: (self.ep.steps - self.ep.hop_start_step) as Real * cfg.control_period,
         };
         observation::encode(&self.nominal, &self.sys, goal, noise, &mut self.rng, &mut obs[..cfg.obs_dim()]);
     }
@@ -247,15 +280,26 @@ impl Env {
                     termination = Some(Termination::Fell);
                 }
             }
-            TaskKind::Hop => {
+            TaskKind::Hop | TaskKind::HopSequence => {
                 if termination.is_none() && fallen(&m, &s) {
                     termination = Some(Termination::Fell);
                 }
                 if termination.is_none() && ep.hop.check_rebalanced(t, err, in_contact, cfg.balanced_tol) {
-                    termination = Some(Termination::Rebalanced);
-                    let e = (s[state::X] - ep.x_start - ep.target).abs();
-                    ep.landed_error = Some(e);
+                    let length = ep.hop_length_so_far(s[state::X]);
+                    let e = (length - ep.target).abs();
+                    ep.hop_lengths[ep.hops_done] = length;
+                    ep.hops_done += 1;
+                    ep.worst_error = ep.worst_error.max(e);
                     terminal += hop_success_bonus(cfg, e);
+                    if ep.hops_done == ep.n_hops {
+                        termination = Some(Termination::Rebalanced);
+                    } else {
+                        // The next hop starts here: its length, time and x from now.
+                        ep.target = ep.targets[ep.hops_done];
+                        ep.x_start = s[state::X];
+                        ep.hop_start_step = ep.steps;
+                        ep.hop = HopTracker::default();
+                    }
                 }
             }
         }
@@ -264,7 +308,7 @@ impl Env {
         if failed {
             terminal -= cfg.fall_penalty;
         }
-        let to_go = s[state::X] - ep.x_start - ep.target;
+        let to_go = ep.hop_length_so_far(s[state::X]) - ep.target;
         let terms = RewardTerms::new(cfg, err, to_go, a, failed, terminal);
         ep.ret += terms.total();
         let truncated = termination.is_none() && ep.steps >= cfg.max_steps();
@@ -355,7 +399,7 @@ pub const MAX_TARGET_Q2: Real = 2.5;
 /// gains (eq 16).
 pub fn check_target(kind: TaskKind, nominal: &Model, t: Real) -> Result<()> {
     let ok = match kind {
-        TaskKind::Hop => t.is_finite() && t > 0.0 && t <= MAX_HOP_LENGTH,
+        TaskKind::Hop | TaskKind::HopSequence => t.is_finite() && t > 0.0 && t <= MAX_HOP_LENGTH,
         TaskKind::Balance => {
             t.is_finite()
                 && t.abs() <= MAX_TARGET_Q2

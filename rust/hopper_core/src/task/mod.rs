@@ -1,4 +1,5 @@
-//! Reinforcement-learning tasks on the hopper: balance recovery and hop-and-rebalance.
+//! Reinforcement-learning tasks on the hopper: balance recovery, hop-and-rebalance,
+//! and hops in sequence.
 //! A whole batch of environments steps in one call, in Rust.
 //!
 //! - [`config`]: what defines a task, and the one table of its options;
@@ -16,7 +17,7 @@ pub mod observation;
 pub mod reward;
 pub mod termination;
 
-pub use config::{option, OptionKind, OptionValue, TaskConfig, TaskKind, TaskOption, OPTIONS};
+pub use config::{option, OptionKind, OptionValue, TaskConfig, TaskKind, TaskOption, MAX_HOPS, OPTIONS};
 pub use metrics::N_METRICS;
 pub use reward::N_TERMS;
 
@@ -263,6 +264,13 @@ impl EnvBatch {
                     reason: format!("env {i}: bad nominal model"),
                 });
             }
+            let ep = &env.ep;
+            if ep.n_hops > MAX_HOPS || ep.hops_done > ep.n_hops || ep.hop_start_step > ep.steps {
+                return Err(Error::InvalidConfig {
+                    name: "snapshot",
+                    reason: format!("env {i}: inconsistent hop sequence"),
+                });
+            }
         }
         Ok(EnvBatch { cfg, envs, workers: Workers::new(threads)? })
     }
@@ -319,14 +327,22 @@ impl EnvBatch {
         &self.envs[i].sys.model
     }
 
-    /// The target of env `i`: hop length (Hop) or target knee angle (Balance).
+    /// The target of env `i`: hop length (Hop; HopSequence: the current hop's) or
+    /// target knee angle (Balance).
     pub fn target(&self, i: usize) -> Real {
         self.envs[i].ep.target
     }
 
-    /// Foot x at the start of env `i`'s episode.
+    /// Foot x at the start of env `i`'s episode (HopSequence: of its current hop).
     pub fn x_start(&self, i: usize) -> Real {
         self.envs[i].ep.x_start
+    }
+
+    /// Hop tasks: the requested lengths of env `i`'s episode, and the lengths of its hops
+    /// that have rebalanced so far (the first of them, in order).
+    pub fn hops(&self, i: usize) -> (&[Real], &[Real]) {
+        let ep = &self.envs[i].ep;
+        (&ep.targets[..ep.n_hops], &ep.hop_lengths[..ep.hops_done])
     }
 
     /// Time since the start of env `i`'s episode \[s\].
@@ -345,13 +361,38 @@ impl EnvBatch {
         start: Option<&State>,
         obs: &mut [f32],
     ) -> Result<()> {
+        self.reset_with(i, seed, target.as_slice(), start, obs)
+    }
+
+    /// [`reset`](Self::reset) with any number of targets: none (drawn), one, or for
+    /// HopSequence the hop lengths of the episode, 1 to [`MAX_HOPS`] of them (which
+    /// also sets how many hops it has).
+    pub fn reset_with(
+        &mut self,
+        i: usize,
+        seed: Option<u64>,
+        targets: &[Real],
+        start: Option<&State>,
+        obs: &mut [f32],
+    ) -> Result<()> {
         if i >= self.envs.len() {
             return Err(Error::Index { index: i, len: self.envs.len() });
         }
         if obs.len() != self.cfg.obs_dim() {
             return Err(Error::Shape { what: "obs", expected: self.cfg.obs_dim(), got: obs.len() });
         }
-        if let Some(t) = target {
+        let most = if self.cfg.kind == TaskKind::HopSequence { MAX_HOPS } else { 1 };
+        if targets.len() > most {
+            return Err(Error::InvalidConfig {
+                name: "target",
+                reason: format!(
+                    "{} takes at most {most} targets, got {}",
+                    self.cfg.kind.name(),
+                    targets.len()
+                ),
+            });
+        }
+        for &t in targets {
             check_target(self.cfg.kind, &self.envs[i].nominal, t)?;
         }
         if let Some(s0) = start {
@@ -365,7 +406,7 @@ impl EnvBatch {
         if let Some(s) = seed {
             env.seed(s);
         }
-        env.reset(&cfg, target)?;
+        env.reset(&cfg, targets)?;
         if let Some(s0) = start {
             env.set_start(s0, i)?;
         }
@@ -461,7 +502,7 @@ impl crate::lanes::WithLanes for StepGroup<'_, '_> {
 /// Resets `env` inside a step (autoreset). The randomisation was checked at
 /// construction, so this cannot fail; if it did, the env is reported diverged.
 fn autoreset(cfg: &TaskConfig, env: &mut Env, obs: &mut [f32]) -> bool {
-    let ok = env.reset(cfg, None).is_ok();
+    let ok = env.reset(cfg, &[]).is_ok();
     env.observe(cfg, obs);
     ok
 }

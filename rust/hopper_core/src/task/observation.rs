@@ -4,7 +4,8 @@
 //! (errors from the balanced configuration and Ẋ), with which the balance law of eq
 //! (13) is a linear function of the observation; Hop-v1 also observes the time since
 //! the episode began ([`TIME`]), the index of the launch reference the analytic
-//! controller tracks.
+//! controller tracks; HopSequence-v0 (whose first version starts there) also the length
+//! of the next hop ([`NEXT_TARGET`]).
 
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -37,12 +38,18 @@ pub const Q2_ERROR: usize = 13;
 pub const Q1_TARGET: usize = 14;
 /// v1: Ẋ, rate of the CoM offset from the foot [m/s] (eq 13's feedback term).
 pub const COM_OFFSET_RATE: usize = 15;
-/// Hop-v1: time since the episode began \[s\]. A hop is a timed motion (the launch
+/// Hop-v1: time since the episode began (HopSequence: since the current hop began,
+/// i.e. since the previous one rebalanced) \[s\]. A hop is a timed motion (the launch
 /// tracks a reference indexed by time, eq 18), which the state alone does not tell.
 pub const TIME: usize = 16;
+/// HopSequence: the length of the hop after the current one, 0 if the current one is
+/// the last \[m\] (with it a policy may plan one hop ahead).
+pub const NEXT_TARGET: usize = 17;
 
-/// Size of the full observation (the largest version's).
-pub const DIM: usize = 17;
+/// Size of the full observation (the largest version's: HopSequence-v0's).
+pub const DIM: usize = 18;
+/// Size of Hop-v1's observation: Balance-v1's and the time.
+pub const DIM_HOP_V1: usize = 17;
 /// Size of version 0's observation: the first components.
 pub const DIM_V0: usize = 12;
 /// Size of Balance-v1's observation: v0's and the goal-relative components.
@@ -51,16 +58,34 @@ pub const DIM_V1: usize = 16;
 /// Observation size of `kind`'s env version `version`: the first components of [`NAMES`].
 pub fn dim(kind: TaskKind, version: u32) -> usize {
     match (kind, version) {
+        // HopSequence starts at Hop-v1's observation (its v0 is the first version).
+        (TaskKind::HopSequence, _) => DIM,
         (_, 0) => DIM_V0,
         (TaskKind::Balance, _) => DIM_V1,
-        (TaskKind::Hop, _) => DIM,
+        (TaskKind::Hop, _) => DIM_HOP_V1,
     }
 }
 
 /// Names of the components, in index order.
 pub const NAMES: [&str; DIM] = [
-    "x", "y", "q1", "q2", "xdot", "ydot", "q1dot", "q2dot", "contact", "X", "L", "target", "q1_error",
-    "q2_error", "q1d", "Xdot", "time",
+    "x",
+    "y",
+    "q1",
+    "q2",
+    "xdot",
+    "ydot",
+    "q1dot",
+    "q2dot",
+    "contact",
+    "X",
+    "L",
+    "target",
+    "q1_error",
+    "q2_error",
+    "q1d",
+    "Xdot",
+    "time",
+    "next_target",
 ];
 
 /// Upper bounds of the observation space (the lower bounds are their negatives, but 0
@@ -84,6 +109,7 @@ pub const HIGH: [f32; DIM] = [
     30.0,
     // Past this a Hop episode has long been truncated (12 s by default).
     1000.0,
+    3.0,
 ];
 
 /// Lower bounds of the observation space.
@@ -117,7 +143,9 @@ pub struct Goal {
     pub target: Real,
     /// The balanced configuration `(q1d, q2d)` the errors are taken from.
     pub q_target: (Real, Real),
-    /// Time since the episode began (index [`TIME`]) \[s\].
+    /// The length of the hop after this one, if there is one (index [`NEXT_TARGET`]) \[m\].
+    pub next_target: Option<Real>,
+    /// Time since the episode (HopSequence: the current hop) began (index [`TIME`]) \[s\].
     pub time: Real,
 }
 
@@ -166,6 +194,7 @@ pub fn encode(
         full[COM_OFFSET_RATE] = com_offset_rate(nominal, &o)[0] as f32;
     }
     full[TIME] = goal.time as f32;
+    full[NEXT_TARGET] = goal.next_target.unwrap_or(0.0) as f32;
     // Inside the declared space always: a hopper that is falling or spinning in
     // flight can exceed the bounds (|L| up to 170 in random play); saturating there
     // keeps the observation a member of the space, and such states end episodes.
@@ -189,7 +218,8 @@ mod tests {
         sys.set_state(&s, 0).unwrap();
         let mut obs = [0.0f32; DIM];
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let goal = Goal { x_start: 0.1, target: 0.5, q_target: (1.5, 0.2), time: 0.25 };
+        let goal =
+            Goal { x_start: 0.1, target: 0.5, next_target: Some(0.4), q_target: (1.5, 0.2), time: 0.25 };
         let quiet = SensorNoise { pos: 0.0, vel: 0.0 };
         encode(&m, &sys, goal, quiet, &mut rng, &mut obs);
         assert!((obs[X] - 0.2).abs() < 1e-7);
@@ -201,14 +231,21 @@ mod tests {
         assert_eq!(obs[Q1_TARGET], 1.5);
         assert_eq!(obs[COM_OFFSET_RATE], com_offset_rate(&m, &s)[0] as f32);
         assert_eq!(obs[TIME], 0.25);
+        assert_eq!(obs[NEXT_TARGET], 0.4);
         assert_eq!((LOW[CONTACT], LOW[TIME]), (0.0, 0.0));
         assert_eq!(LOW[X], -HIGH[X]);
         // Version 0 is the first DIM_V0 components of the same observation.
         let mut v0 = [0.0f32; DIM_V0];
         encode(&m, &sys, goal, quiet, &mut ChaCha8Rng::seed_from_u64(0), &mut v0);
         assert_eq!(v0[..], obs[..DIM_V0]);
-        let dims = [(TaskKind::Balance, 0), (TaskKind::Hop, 0), (TaskKind::Balance, 1), (TaskKind::Hop, 1)]
-            .map(|(k, v)| dim(k, v));
-        assert_eq!(dims, [DIM_V0, DIM_V0, DIM_V1, DIM]);
+        let dims = [
+            (TaskKind::Balance, 0),
+            (TaskKind::Hop, 0),
+            (TaskKind::Balance, 1),
+            (TaskKind::Hop, 1),
+            (TaskKind::HopSequence, 0),
+        ]
+        .map(|(k, v)| dim(k, v));
+        assert_eq!(dims, [DIM_V0, DIM_V0, DIM_V1, DIM_HOP_V1, DIM]);
     }
 }

@@ -24,7 +24,7 @@ pub struct RewardTerms {
 
 impl RewardTerms {
     /// The terms of a step. `balance_error` is the balance error after the step,
-    /// `to_go` the hop distance still to go (Hop), `action` the clipped action,
+    /// `to_go` the hop distance still to go (the current hop's), `action` the clipped action,
     /// `failed` whether the step ended the episode by a fall or divergence, and
     /// `terminal` the success bonus less the fall penalty.
     pub fn new(
@@ -39,7 +39,7 @@ impl RewardTerms {
             alive: if failed { 0.0 } else { cfg.w_alive },
             error: match cfg.kind {
                 TaskKind::Balance => cfg.w_error * (-balance_error / cfg.error_scale).exp(),
-                TaskKind::Hop => -cfg.w_error * to_go.abs(),
+                TaskKind::Hop | TaskKind::HopSequence => -cfg.w_error * to_go.abs(),
             },
             torque: -cfg.w_torque * action * action,
             terminal,
