@@ -580,9 +580,20 @@ def test_hop_sequence_of_one_hop_is_hop_v1() -> None:
 def test_hop_sequence_through_the_env_with_the_analytic_policy() -> None:
     """Three hops back to back: each lands within 3 cm of its length, the whole distance is
     their sum, and the observation restarts x, target and time at each hop (the policy
-    plans each hop as it begins)."""
+    plans each hop as it begins). A snapshot taken where the second hop begins continues
+    to the same end."""
     env = gym.make("hopper_env/HopSequence-v0").unwrapped
-    obs, _rewards, info = run_episode(env, AnalyticPolicy(env), {"targets": [0.5, 0.3, 0.7]})
+    policy = AnalyticPolicy(env)
+    obs, _ = env.reset(seed=0, options={"targets": [0.5, 0.3, 0.7]})
+    seen, snapshot = [obs], None
+    while True:
+        obs, _r, term, trunc, info = env.step(policy.predict(obs)[0])
+        seen.append(obs)
+        if snapshot is None and obs[16] == 0.0:
+            snapshot, at = env.get_snapshot(), obs
+        if term or trunc:
+            break
+    obs = np.array(seen)
     requested, landed = env.hop_results()
     assert requested == [0.5, 0.3, 0.7] and len(landed) == 3
     errors = np.abs(np.array(landed) - requested)
@@ -596,6 +607,13 @@ def test_hop_sequence_through_the_env_with_the_analytic_policy() -> None:
     np.testing.assert_array_equal(obs[starts, 11], np.float32([0.5, 0.3, 0.7]))
     np.testing.assert_array_equal(obs[starts, 17], np.float32([0.3, 0.7, 0.0]))
     assert (obs[starts, 0] == 0.0).all()
+    env.set_snapshot(snapshot)
+    fresh = AnalyticPolicy(env)
+    o, again = at, None
+    while again is None:
+        o, _r, term, trunc, last = env.step(fresh.predict(o)[0])
+        again = last if term or trunc else None
+    assert again == info and env.hop_results() == (requested, landed)
 
 
 def test_hop_sequence_reset_options_are_checked() -> None:
