@@ -358,3 +358,22 @@ def test_select_keeps_the_checkpoint_with_the_best_mean_over_the_conditions(
     if sel["chosen"] != "best/model.zip":
         kept = run / "checkpoints" / "model_512_steps.zip"
         assert (run / "best" / "model.zip").read_bytes() == kept.read_bytes()
+
+
+def test_contact_gated_extractor_masks_the_observation_by_phase() -> None:
+    """ContactGatedExtractor: (obs, stance-masked obs, flight-masked obs), the switch read
+    as stance where it is positive (VecNormalize's normalised 1)."""
+    torch = pytest.importorskip("torch")
+    from gymnasium import spaces
+
+    from training.networks import ContactGatedExtractor
+
+    ext = ContactGatedExtractor(spaces.Box(-1, 1, (17,)))
+    obs = torch.randn(4, 17)
+    obs[:, 8] = torch.tensor([1.3, -0.7, 0.2, -2.0])
+    out = ext(obs)
+    assert out.shape == (4, 51) and ext.features_dim == 51
+    stance = torch.tensor([1.0, 0.0, 1.0, 0.0])[:, None]
+    torch.testing.assert_close(out, torch.cat([obs, stance * obs, (1 - stance) * obs], dim=1))
+    with pytest.raises(ValueError, match="outside the observation"):
+        ContactGatedExtractor(spaces.Box(-1, 1, (5,)))

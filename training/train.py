@@ -376,7 +376,10 @@ def main(argv: list[str] | None = None) -> Path:
     }
     if isinstance(algo_kwargs.get("policy_kwargs"), str):
         # e.g. "dict(net_arch=[256, 256], activation_fn=nn.SiLU)"
-        algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], {"dict": dict, "nn": torch.nn})
+        from .networks import ContactGatedExtractor
+
+        names = {"dict": dict, "nn": torch.nn, "ContactGatedExtractor": ContactGatedExtractor}
+        algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"], names)
     Algo = {"ppo": PPO, "sac": SAC}[args.algo]
     if args.resume:
         if args.dagger:
