@@ -313,6 +313,15 @@ class ResidualVecEnv(VecEnvWrapper):
         return self._obs, total, ended, infos
 
 
+def _rewrite_terminal_observations(infos: list[dict[str, Any]], dones: np.ndarray, rewrite: Any) -> None:
+    """Replaces the `terminal_observation` of each env that ended by `rewrite(i, final)`:
+    what an observation wrapper must do to the final observations SB3 bootstraps from."""
+    for i in np.flatnonzero(dones):
+        final = infos[i].get("terminal_observation")
+        if final is not None:
+            infos[i]["terminal_observation"] = rewrite(int(i), np.asarray(final))
+
+
 # What an `ObservationFilterVecEnv` passes through unfiltered: the contact switch, and
 # what the task defines rather than a sensor measures.
 _UNFILTERED = ("contact", "target", "q1d", "time", "next_target")
@@ -352,15 +361,9 @@ class ObservationFilterVecEnv(VecEnvWrapper):
         self.state = np.asarray(self.venv.reset(), np.float32).copy()
         return self.state.copy()
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(actions)
-
     def step_wait(self):  # type: ignore[override]
         obs, rewards, dones, infos = self.venv.step_wait()
-        for i in np.flatnonzero(dones):
-            final = infos[i].get("terminal_observation")
-            if final is not None:
-                infos[i]["terminal_observation"] = self._filter(self.state[i], final)
+        _rewrite_terminal_observations(infos, dones, lambda i, final: self._filter(self.state[i], final))
         y = self._filter(self.state, obs)
         # An ended env's obs is its next episode's first: its filter restarts there.
         y[dones] = np.asarray(obs, np.float32)[dones]
@@ -423,16 +426,14 @@ class ErrorIntegralVecEnv(VecEnvWrapper):
         self.integral[:] = 0.0
         return self._with_integral(obs)
 
-    def step_async(self, actions: np.ndarray) -> None:
-        self.venv.step_async(actions)
+    def _final(self, i: int, final: np.ndarray) -> np.ndarray:
+        """Env `i`'s terminal observation with the integral its last step completes."""
+        total = self._add(self.integral[i : i + 1], final[None])[0]
+        return np.concatenate([final, total]).astype(np.float32)
 
     def step_wait(self):  # type: ignore[override]
         obs, rewards, dones, infos = self.venv.step_wait()
-        for i in np.flatnonzero(dones):
-            final = infos[i].get("terminal_observation")
-            if final is not None:
-                total = self._add(self.integral[i : i + 1], np.asarray(final)[None])[0]
-                infos[i]["terminal_observation"] = np.concatenate([final, total]).astype(np.float32)
+        _rewrite_terminal_observations(infos, dones, self._final)
         self.integral[:] = self._add(self.integral, obs)
         # An ended env's obs is its next episode's first: its integral restarts at zero.
         self.integral[dones] = 0.0
