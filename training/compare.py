@@ -240,7 +240,7 @@ def evaluate(
         # version: Hop-v0 counts a rebalanced landing wherever it is.
         out["success"] = out["success"] * (out["hop_error"] <= HOP_TOLERANCE)
     out["target"] = np.array([np.nan if t is None else t for t in targets])
-    out["control_period"] = np.array(1.0 / raw.config["control_rate"])
+    out["episode_seconds"] = out["episode_length"] / raw.config["control_rate"]
     return out
 
 
@@ -263,7 +263,7 @@ def summarise(task: str, m: dict[str, np.ndarray]) -> dict[str, float]:
             "worst_median_cm": 100 * float(np.median(worst)) if ok.any() else math.nan,
             "worst_p90_cm": 100 * float(np.percentile(worst, 90)) if ok.any() else math.nan,
             "total_median_cm": 100 * float(np.median(total)) if ok.any() else math.nan,
-            "duration": med("episode_length") * float(m["control_period"]),
+            "duration": med("episode_seconds"),
         }
     else:
         ok = m["success"] > 0

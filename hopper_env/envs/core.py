@@ -51,8 +51,13 @@ def arguments_table() -> str:
         else:
             default = "; ".join(f"{name} {d}" for name, d in defaults.items())
         # A Hop option applies to both hop tasks.
-        scopes = {None: "", "balance": "Balance: ", "hop": "Hop, HopSequence: "}
-        where = scopes.get(o["task"], "HopSequence: ")
+        scopes = {
+            None: "",
+            "balance": "Balance: ",
+            "hop": "Hop, HopSequence: ",
+            "hop_sequence": "HopSequence: ",
+        }
+        where = scopes[o["task"]]
         unit = "—" if o["unit"] == "-" else o["unit"]
         rows.append(f"| `{o['name']}` | {kinds[o['kind']]} | {default} | {unit} | {where}{o['doc']} |")
     return "\n".join("    " + r for r in rows)

@@ -214,12 +214,8 @@ impl Env {
         let goal = observation::Goal {
             x_start: self.ep.x_start,
             target: self.ep.target,
-            next_target: self
-                .ep
-                .targets
-                .get(self.ep.hops_done + 1)
-                .copied()
-                .filter(|_| cfg.kind == TaskKind::HopSequence && self.ep.hops_done + 1 < self.ep.n_hops),
+            next_target: (cfg.kind == TaskKind::HopSequence && self.ep.hops_done + 1 < self.ep.n_hops)
+                .then(|| self.ep.targets[self.ep.hops_done + 1]),
             q_target: self.ep.q_target,
             time: (self.ep.steps - self.ep.hop_start_step) as Real * cfg.control_period,
         };
