@@ -86,6 +86,19 @@ train-hop-residual-robust: build ## Hop-v1 experiment: gated residual on the rob
 		--hp clip_range=0.1 --hp target_kl=0.02 --hp 'policy_kwargs=dict(net_arch=[128, 128], log_std_init=-2.5)' \
 		--hp 'env_kwargs={mu: [0.2, 0.8], mass_factor: [0.8, 1.2]}'
 
+# Hop-v1 from the analytic controller's hops as reference motions (issue 10; DeepMimic's
+# recipe, training.reference): episodes start from states along the controller's hops of
+# 0.3-0.7 m, an imitation reward is added in training, and an episode ends once a joint
+# is 0.5 rad off its reference; falls end an episode as that does, without a penalty (with
+# Hop-v1's 100 the policy tracked the crouch and never pushed off). Validation on the plain Hop-v1.
+IMITATION_HP := --hp 'imitation={targets: [0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7], every: 5, weight: 0.1, start_prob: 0.3, terminate: 0.5, scales: [0.3, 3.0, 0.1]}' \
+	--hp n_steps=256 --hp batch_size=4096 --hp n_epochs=5 --hp learning_rate=3.0e-4 --hp gae_lambda=0.95 \
+	--hp 'policy_kwargs=dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.SiLU, log_std_init=-2.0)' \
+	--hp 'env_kwargs={fall_penalty: 0.0}' --hp 'eval_env_kwargs={}'
+train-hop-imitation: build ## Hop-v1 experiment: PPO with reference-state initialisation and an imitation reward from the analytic hops (20 M steps, about 35 min; README "Training")
+	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --seed $(SEED) --n-envs 64 --total-timesteps 20000000 \
+		--eval-freq 1000000 $(EVAL) --run-name Hop-v1_ppo_imitation_$(SEED) $(IMITATION_HP)
+
 train-hop-scratch: build ## train the shipped from-scratch Hop agent (about 2 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v0 --total-timesteps 1500000 \
 		--eval-freq 250000 --eval-episodes 10
@@ -156,4 +169,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-robust train-hop-dagger-v1 train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-robust train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

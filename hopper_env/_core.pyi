@@ -536,6 +536,14 @@ class TaskBatch:
         """Restores `get_snapshot()` bytes of every environment (robot, episode, random
         stream) of the same size, all or nothing. Raises ValueError for bytes that are not
         such a snapshot or a size mismatch."""
+    def get_env_snapshot(self, index: int, obs: npt.NDArray[np.float32]) -> bytes:
+        """Env `index` alone (robot, episode, random stream) with row `index` of `obs`, the
+        observation it last gave, as bytes: `set_env_snapshot` puts it into any env of a
+        batch of the same configuration, which then continues as this env would have."""
+    def set_env_snapshot(self, index: int, snapshot: bytes, obs: npt.NDArray[np.float32]) -> None:
+        """Replaces env `index` by `get_env_snapshot()` bytes of an env of a batch of the same
+        configuration and writes its observation into row `index` of `obs`; all or nothing
+        (ValueError for bytes that are not such a snapshot)."""
     def __reduce__(self) -> tuple[Any, tuple[bytes, int | None]]: ...
     @property
     def num_envs(self) -> int:

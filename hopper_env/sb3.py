@@ -145,6 +145,21 @@ class HopperVecEnv(Snapshots, VecEnv):
                 )
         return super().seed(seed)
 
+    def get_env_snapshot(self, index: int) -> bytes:
+        """Env `index` alone, exactly: its robot, episode, random stream and the observation
+        it last gave. `set_env_snapshot` puts it into any env of a `HopperVecEnv` of the same
+        configuration (reference-state initialisation: start episodes from states of a
+        reference motion)."""
+        return self._task.get_env_snapshot(check_int(index, "index", 0, self.num_envs - 1), self._buf.obs)
+
+    def set_env_snapshot(self, index: int, snapshot: bytes) -> np.ndarray:
+        """Replaces env `index` by a `get_env_snapshot()` of an env of the same configuration
+        (ValueError otherwise; nothing changes) and returns its observation: the env
+        continues from there as the one it was taken from would have."""
+        i = check_int(index, "index", 0, self.num_envs - 1)
+        self._task.set_env_snapshot(i, snapshot, self._buf.obs)
+        return self._buf.obs[i].copy()
+
     def step_async(self, actions: np.ndarray) -> None:
         if self._needs_reset:
             raise ResetNeeded("call reset() before step()")

@@ -196,6 +196,39 @@ def test_robust_sequence_snapshot_mid_identification_continues_bit_identically()
     assert twin.phases() == ctrl.phases() and twin.hops_queued() == ctrl.hops_queued()
 
 
+def test_one_env_snapshot_continues_in_another_sb3_env_as_the_original() -> None:
+    from hopper_env.sb3 import HopperVecEnv
+
+    opts = {"noise_pos": 0.002, "noise_vel": 0.02, "mu": (0.3, 0.8)}
+    a = HopperVecEnv("hopper_env/Hop-v1", 2, **opts)
+    a.seed(3)
+    a.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(80):
+        a.step(rng.uniform(-0.2, 0.2, (2, 1)))
+    snap = a.get_env_snapshot(1)
+    b = HopperVecEnv("hopper_env/Hop-v1", 3, **opts)
+    b.reset()
+    others = b._buf.obs[1:].copy()
+    np.testing.assert_array_equal(b.set_env_snapshot(0, snap), a._buf.obs[1])
+    np.testing.assert_array_equal(b._buf.obs[1:], others)
+    for _ in range(300):
+        act = rng.uniform(-0.2, 0.2, (2, 1))
+        oa, ra, da, _ = a.step(act)
+        ob, rb, db, _ = b.step(np.array([act[1], [0.0], [0.0]]))
+        np.testing.assert_array_equal(ob[0], oa[1])
+        assert (rb[0], db[0]) == (ra[1], da[1])
+    # Another configuration, another kind of snapshot, a bad index: refused, nothing changes.
+    before = b._buf.obs.copy(), b._task.state(2)
+    for bad in (HopperVecEnv("hopper_env/Hop-v1", 1).get_env_snapshot(0), a.get_snapshot(), b"garbage"):
+        with pytest.raises(ValueError, match="snapshot"):
+            b.set_env_snapshot(2, bad)
+    with pytest.raises(ValueError, match="index"):
+        b.set_env_snapshot(3, snap)
+    np.testing.assert_array_equal(b._buf.obs, before[0])
+    np.testing.assert_array_equal(b._task.state(2), before[1])
+
+
 @pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP4\x01\xff\xff", Simulator(2).get_snapshot()])
 def test_bad_snapshots_are_refused_and_change_nothing(bad: bytes) -> None:
     sim = Simulator(3)

@@ -118,6 +118,21 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 *ppo,
             ]
         ),
+        # Hop-v1 from the analytic controller's hops as reference motions (one target).
+        "imitation": train.main(
+            [
+                "--algo",
+                "ppo",
+                "--env",
+                "hopper_env/Hop-v1",
+                "--hp",
+                "imitation={targets: [0.5], every: 100, weight: 0.1, start_prob: 0.5, terminate: 0.5}",
+                "--run-dir",
+                str(out),
+                *TINY,
+                *ppo,
+            ]
+        ),
         # The pure-RL Balance-v1 recipe of ppo.yml: linear actor, trained at 100 Hz.
         "balance_v1": train.main(
             ["--algo", "ppo", "--env", "hopper_env/Balance-v1", "--run-dir", str(out), *TINY, *ppo]
@@ -377,3 +392,44 @@ def test_contact_gated_extractor_masks_the_observation_by_phase() -> None:
     torch.testing.assert_close(out, torch.cat([obs, stance * obs, (1 - stance) * obs], dim=1))
     with pytest.raises(ValueError, match="outside the observation"):
         ContactGatedExtractor(spaces.Box(-1, 1, (5,)))
+
+
+def test_imitation_starts_from_reference_states_and_rewards_closeness() -> None:
+    from hopper_env.envs.core import REWARD_TERMS
+    from hopper_env.sb3 import HopperVecEnv
+    from training.reference import ImitationVecEnv, imitation_reward, record
+
+    motions = record("hopper_env/Hop-v1", {}, [0.4], every=50)
+    ref = motions.obs[0]
+    assert len(motions.snapshots[0]) == -(-len(ref) // 50) and len(motions.actions[0]) == len(ref)
+    # The hop lands within 3 cm and ends rebalanced: its last rows are upright at 0.4 m.
+    assert abs(ref[-1, 0] - 0.4) < 0.03
+
+    venv = ImitationVecEnv(
+        HopperVecEnv("hopper_env/Hop-v1", 2), motions, weight=0.1, start_prob=1.0, terminate=0.3, seed=0
+    )
+    obs = venv.reset()
+    np.testing.assert_array_equal(obs, ref[[0, 0]])
+    # The reference's own actions, replayed from its start, reproduce it bit for bit: the
+    # imitation reward is the full weight at every step, on top of the env's reward.
+    for t in range(400):
+        obs, rewards, dones, infos = venv.step(np.repeat(motions.actions[0][t][None], 2, axis=0))
+        np.testing.assert_array_equal(obs, ref[[t + 1, t + 1]])
+        env_reward = sum(infos[0][k] for k in REWARD_TERMS)
+        assert rewards[0] == pytest.approx(env_reward + 0.1, abs=1e-6) and not dones.any()
+    # Full torque leaves the reference: the episode ends early, a termination, with
+    # its terminal observation, and the next starts from the reference again.
+    for _ in range(200):
+        obs, rewards, dones, infos = venv.step(np.ones((2, 1)))
+        if dones[0]:
+            break
+    # The env's episode did not end (no episode metrics): the wrapper ended it, 0.3 rad off.
+    assert dones[0] and not infos[0]["TimeLimit.truncated"] and "episode_metrics" not in infos[0]
+    final = infos[0]["terminal_observation"]
+    at = ref[min(round(final[16] / 0.004), len(ref) - 1)]
+    assert np.abs(final[2:4] - at[2:4]).max() > 0.3
+    np.testing.assert_array_equal(obs[0], ref[0])
+    widths = (0.3, 3.0, 0.1)
+    assert imitation_reward(ref[:1], ref[:1], widths)[0] == pytest.approx(1.0)
+    near, far = (imitation_reward(ref[:1] + d, ref[:1], widths)[0] for d in (0.01, 0.05))
+    assert far < near < 1.0

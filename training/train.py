@@ -317,9 +317,33 @@ def main(argv: list[str] | None = None) -> Path:
     run.mkdir(parents=True, exist_ok=True)
     (run / "config.yaml").write_text(yaml.safe_dump({"args": asdict(args), "hyperparams": cfg}))
 
-    def make_env(n: int, seed: int, kwargs: dict[str, Any]):
+    imitation = cfg.get("imitation")
+    if imitation and (args.residual > 0 or args.dagger > 0):
+        raise SystemExit("imitation learns from reference hops by RL alone: not with --residual or --dagger")
+    motions = None
+    if imitation:
+        from .reference import record
+
+        # The analytic controller's hops, recorded in the training env's configuration.
+        t = time.perf_counter()
+        motions = record(args.env, cfg.get("env_kwargs", {}), imitation["targets"], imitation["every"])
+        print(f"reference hops recorded in {time.perf_counter() - t:.0f} s")
+
+    def make_env(n: int, seed: int, kwargs: dict[str, Any], train: bool = False):
         venv = HopperVecEnv(args.env, n, **kwargs)
         venv.seed(seed)
+        if train and motions is not None:
+            # `imitation: {targets, every, weight, start_prob, terminate}`: reference-state
+            # initialisation, an imitation reward and early termination (training.reference);
+            # validation runs the plain env.
+            from .reference import ImitationVecEnv
+
+            opts = {k: v for k, v in imitation.items() if k not in ("targets", "every")}
+            venv = ImitationVecEnv(venv, motions, seed=seed, **opts)
+        elif motions is not None:
+            from .reference import SameDepth
+
+            venv = SameDepth(venv)
         if args.residual > 0:
             robust = args.residual_base == "robust"
             venv = ResidualVecEnv(
@@ -341,7 +365,7 @@ def main(argv: list[str] | None = None) -> Path:
     # Validation (which checkpoint is kept) runs the task as evaluated: `eval_env_kwargs`
     # when a run trains under other options (Balance-v1 trains at 100 Hz, is evaluated at 250 Hz).
     eval_kwargs = cfg.get("eval_env_kwargs", train_kwargs)
-    venv = make_env(int(cfg["n_envs"]), args.seed, train_kwargs)
+    venv = make_env(int(cfg["n_envs"]), args.seed, train_kwargs, train=True)
     eval_env = make_env(min(args.eval_episodes, 64), args.seed + 10_000, eval_kwargs)
     if cfg.get("normalize"):
         if args.resume:
@@ -372,6 +396,7 @@ def main(argv: list[str] | None = None) -> Path:
             "error_integral",
             "obs_filter",
             "freeze_normalization",
+            "imitation",
         )
     }
     if isinstance(algo_kwargs.get("policy_kwargs"), str):

@@ -21,6 +21,8 @@ pub enum Kind {
     Tasks = 2,
     /// A batch of analytic controllers.
     Controller = 3,
+    /// One environment of a task batch, with its last observation.
+    TaskEnv = 4,
 }
 
 /// `value` as a snapshot of `kind`.

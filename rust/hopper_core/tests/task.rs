@@ -352,3 +352,60 @@ fn every_lane_width_gives_the_same_episodes() {
         }
     }
 }
+
+#[test]
+fn an_env_snapshot_continues_in_another_batch_as_the_original() {
+    // Noise, pushes and randomised models: the random stream travels with the env.
+    let cfg = TaskConfig {
+        noise_pos: 0.002,
+        noise_vel: 0.02,
+        push_rate: 2.0,
+        mu_range: (0.2, 0.8),
+        mass_factor: (0.8, 1.2),
+        ..TaskConfig::balance()
+    };
+    let mut a = EnvBatch::new(2, cfg, 1).unwrap();
+    let d = a.config().obs_dim();
+    let mut ba = OwnedStepBuffers::new(2, d).unwrap();
+    for i in 0..2 {
+        a.reset(i, Some(40 + i as u64), None, None, &mut ba.obs[i * d..(i + 1) * d]).unwrap();
+    }
+    let actions =
+        |k: usize| -> Vec<Real> { (0..2).map(|i| (0.3 * (k + 7 * i) as Real).sin() * 0.3).collect() };
+    for k in 0..60 {
+        a.step(&actions(k), Autoreset::NextStep, &mut ba.view()).unwrap();
+    }
+    let snap = a.env_snapshot(1, &ba.obs[d..2 * d]).unwrap();
+
+    // Into env 0 of a batch of three: its observation is the snapshot's, and it then
+    // steps bit for bit as env 1 of the first batch does.
+    let mut b = EnvBatch::new(3, cfg, 1).unwrap();
+    let mut bb = OwnedStepBuffers::new(3, d).unwrap();
+    for i in 0..3 {
+        b.reset(i, Some(i as u64), None, None, &mut bb.obs[i * d..(i + 1) * d]).unwrap();
+    }
+    b.restore_env(0, &snap, &mut bb.obs[..d]).unwrap();
+    assert_eq!(bb.obs[..d], ba.obs[d..2 * d]);
+    for k in 60..400 {
+        let act = actions(k);
+        a.step(&act, Autoreset::NextStep, &mut ba.view()).unwrap();
+        b.step(&[act[1], 0.0, 0.0], Autoreset::NextStep, &mut bb.view()).unwrap();
+        assert_eq!(bb.obs[..d], ba.obs[d..2 * d], "step {k}");
+        assert_eq!(bb.reward[0].to_bits(), ba.reward[1].to_bits());
+        assert_eq!(bb.ended[0], ba.ended[1]);
+    }
+
+    // Refused, with the env unchanged: another configuration, bytes of another kind, an
+    // index out of range, an observation of the wrong size.
+    let before = *b.state(1);
+    let other = EnvBatch::new(1, TaskConfig { noise_pos: 0.0, ..cfg }, 1).unwrap();
+    let foreign = other.env_snapshot(0, &vec![0.0; d]).unwrap();
+    let mut obs = vec![0.0; d];
+    assert!(b.restore_env(1, &foreign, &mut obs).is_err());
+    assert!(b.restore_env(1, &a.snapshot().unwrap(), &mut obs).is_err());
+    assert!(b.restore_env(3, &snap, &mut obs).is_err());
+    assert!(b.restore_env(1, &snap, &mut obs[..d - 1]).is_err());
+    assert!(a.env_snapshot(2, &obs).is_err());
+    assert_eq!(*b.state(1), before);
+    assert!(obs.iter().all(|&v| v == 0.0));
+}

@@ -236,6 +236,38 @@ impl PyTaskBatch {
         self.batch.restore(snapshot).map_err(to_py_err)
     }
 
+    /// Env `index` alone (robot, episode, random stream) with row `index` of `obs`, the
+    /// observation it last gave, as bytes: `set_env_snapshot` puts it into any env of a
+    /// batch of the same configuration, which then continues as this env would have.
+    fn get_env_snapshot<'py>(
+        &self,
+        py: Python<'py>,
+        index: Int,
+        obs: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, PyBytes>> {
+        let n = self.batch.len();
+        let i = index.index(n)?;
+        let d = self.batch.config().obs_dim();
+        let obs = check::<f32>(obs, "obs", &[n, d])?;
+        let r = obs.try_readonly().map_err(|e| PyValueError::new_err(format!("obs: {e}")))?;
+        let slice = r.as_slice().map_err(|_| PyValueError::new_err("obs: must be contiguous"))?;
+        let bytes = self.batch.env_snapshot(i, &slice[i * d..(i + 1) * d]).map_err(to_py_err)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Replaces env `index` by `get_env_snapshot()` bytes of an env of a batch of the same
+    /// configuration and writes its observation into row `index` of `obs`; all or nothing
+    /// (ValueError for bytes that are not such a snapshot).
+    fn set_env_snapshot(&mut self, index: Int, snapshot: &[u8], obs: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.batch.len();
+        let i = index.index(n)?;
+        let d = self.batch.config().obs_dim();
+        let obs = check::<f32>(obs, "obs", &[n, d])?;
+        let mut w = obs.try_readwrite().map_err(|e| PyValueError::new_err(format!("obs: {e}")))?;
+        let slice = w.as_slice_mut().map_err(|_| PyValueError::new_err("obs: must be contiguous"))?;
+        self.batch.restore_env(i, snapshot, &mut slice[i * d..(i + 1) * d]).map_err(to_py_err)
+    }
+
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let restore = py.import("hopper_env._core")?.getattr("_task_batch_from_snapshot")?;
         let bytes = self.get_snapshot(py)?;

@@ -215,6 +215,23 @@ fn check_randomisation(cfg: &TaskConfig) -> Result<()> {
     Ok(())
 }
 
+/// What a decoded snapshot must satisfy beyond its types: a valid robot, the nominal
+/// model its parameters give, a consistent hop sequence.
+fn check_env(i: usize, env: &Env) -> Result<()> {
+    env.sys.check(i)?;
+    if Model::new(env.nominal.params)? != env.nominal {
+        return Err(Error::InvalidConfig { name: "snapshot", reason: format!("env {i}: bad nominal model") });
+    }
+    let ep = &env.ep;
+    if ep.n_hops > MAX_HOPS || ep.hops_done > ep.n_hops || ep.hop_start_step > ep.steps {
+        return Err(Error::InvalidConfig {
+            name: "snapshot",
+            reason: format!("env {i}: inconsistent hop sequence"),
+        });
+    }
+    Ok(())
+}
+
 impl EnvBatch {
     /// `n` environments of the task `cfg` (validated), stepped on `threads` threads
     /// (`0`: all cores, `1`: serially).
@@ -257,22 +274,45 @@ impl EnvBatch {
             return Err(Error::InvalidConfig { name: "snapshot", reason: "holds no environment".into() });
         }
         for (i, env) in envs.iter().enumerate() {
-            env.sys.check(i)?;
-            if Model::new(env.nominal.params)? != env.nominal {
-                return Err(Error::InvalidConfig {
-                    name: "snapshot",
-                    reason: format!("env {i}: bad nominal model"),
-                });
-            }
-            let ep = &env.ep;
-            if ep.n_hops > MAX_HOPS || ep.hops_done > ep.n_hops || ep.hop_start_step > ep.steps {
-                return Err(Error::InvalidConfig {
-                    name: "snapshot",
-                    reason: format!("env {i}: inconsistent hop sequence"),
-                });
-            }
+            check_env(i, env)?;
         }
         Ok(EnvBatch { cfg, envs, workers: Workers::new(threads)? })
+    }
+
+    /// Env `i` alone (robot, episode, random stream) with `obs`, the observation it
+    /// last gave, as bytes: [`restore_env`](Self::restore_env) puts it into any env of a
+    /// batch of the same configuration, which then continues as env `i` would have
+    /// (reference-state initialisation, search from a stored state).
+    pub fn env_snapshot(&self, i: usize, obs: &[f32]) -> Result<Vec<u8>> {
+        let env = self.envs.get(i).ok_or(Error::Index { index: i, len: self.envs.len() })?;
+        if obs.len() != self.cfg.obs_dim() {
+            return Err(Error::Shape { what: "obs", expected: self.cfg.obs_dim(), got: obs.len() });
+        }
+        crate::snapshot::encode(crate::snapshot::Kind::TaskEnv, &(&self.cfg, env, obs))
+    }
+
+    /// Replaces env `i` by an [`env_snapshot`](Self::env_snapshot) of an env of a batch
+    /// of the same configuration and writes its observation into `obs`; all or nothing.
+    pub fn restore_env(&mut self, i: usize, bytes: &[u8], obs: &mut [f32]) -> Result<()> {
+        if i >= self.envs.len() {
+            return Err(Error::Index { index: i, len: self.envs.len() });
+        }
+        if obs.len() != self.cfg.obs_dim() {
+            return Err(Error::Shape { what: "obs", expected: self.cfg.obs_dim(), got: obs.len() });
+        }
+        let (cfg, env, saved): (TaskConfig, Env, Vec<f32>) =
+            crate::snapshot::decode(crate::snapshot::Kind::TaskEnv, bytes)?;
+        let bad = |reason: &str| Error::InvalidConfig { name: "snapshot", reason: reason.into() };
+        if cfg != self.cfg {
+            return Err(bad("taken in a batch of another configuration"));
+        }
+        if saved.len() != cfg.obs_dim() {
+            return Err(bad("its observation is of another size"));
+        }
+        check_env(i, &env)?;
+        obs.copy_from_slice(&saved);
+        self.envs[i] = env;
+        Ok(())
     }
 
     /// Restores [`snapshot`](Self::snapshot) bytes of a batch of the same size and
