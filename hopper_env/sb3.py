@@ -155,7 +155,8 @@ class HopperVecEnv(Snapshots, VecEnv):
     def set_env_snapshot(self, index: int, snapshot: bytes) -> np.ndarray:
         """Replaces env `index` by a `get_env_snapshot()` of an env of the same configuration
         (ValueError otherwise; nothing changes) and returns its observation: the env
-        continues from there as the one it was taken from would have."""
+        continues from there as the one it was taken from would have. The other envs are
+        untouched, so `reset()` must still come first."""
         i = check_int(index, "index", 0, self.num_envs - 1)
         self._task.set_env_snapshot(i, snapshot, self._buf.obs)
         return self._buf.obs[i].copy()

@@ -429,6 +429,23 @@ def test_imitation_starts_from_reference_states_and_rewards_closeness() -> None:
     at = ref[min(round(final[16] / 0.004), len(ref) - 1)]
     assert np.abs(final[2:4] - at[2:4]).max() > 0.3
     np.testing.assert_array_equal(obs[0], ref[0])
+    # launch_boost: the starts concentrate from 0.5 s before the lift-off to the touchdown.
+    air = np.flatnonzero(ref[:, 8] < 0.5)
+    boosted = ImitationVecEnv(
+        HopperVecEnv("hopper_env/Hop-v1", 8),
+        motions,
+        weight=0.1,
+        start_prob=0.0,
+        terminate=0.3,
+        seed=1,
+        launch_boost=1e9,
+    )
+    boosted.reset()
+    assert all(air[0] - 125 <= t <= air[-1] for t in boosted._t)
+    with pytest.raises(ValueError, match="launch_boost"):
+        ImitationVecEnv(
+            venv.hopper, motions, weight=0.1, start_prob=0.0, terminate=0.3, seed=1, launch_boost=-1
+        )
     widths = (0.3, 3.0, 0.1)
     assert imitation_reward(ref[:1], ref[:1], widths)[0] == pytest.approx(1.0)
     near, far = (imitation_reward(ref[:1] + d, ref[:1], widths)[0] for d in (0.01, 0.05))

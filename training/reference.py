@@ -91,12 +91,13 @@ def imitation_reward(obs: np.ndarray, ref: np.ndarray, scales: tuple[float, floa
 
 class ImitationVecEnv(VecEnvWrapper):
     """A `HopperVecEnv` whose episodes start from the reference hops' states (one of the
-    references at its start with probability `start_prob`, otherwise at a uniformly
-    drawn recorded step), whose reward gains `weight` × `imitation_reward` (kernel widths
+    references at its start with probability `start_prob`, otherwise at a drawn recorded
+    step), whose reward gains `weight` × `imitation_reward` (kernel widths
     `scales`) against the reference the episode started on, at the same time, and whose
     episodes end early
     (a termination) when a joint angle is more than `terminate` rad from it. After a
-    reference ends its last state stays the target."""
+    reference ends its last state stays the target. `launch_boost` > 0 draws the steps
+    from 0.5 s before the lift-off to the touchdown 1 + `launch_boost` times as often."""
 
     def __init__(
         self,
@@ -108,6 +109,7 @@ class ImitationVecEnv(VecEnvWrapper):
         terminate: float,
         seed: int,
         scales: tuple[float, float, float] = (0.3, 3.0, 0.1),
+        launch_boost: float = 0.0,
     ) -> None:
         if not isinstance(venv, HopperVecEnv):
             raise TypeError("ImitationVecEnv wraps a HopperVecEnv directly (it restores its envs' states)")
@@ -122,6 +124,20 @@ class ImitationVecEnv(VecEnvWrapper):
         if len(scales) != 3 or not all(v > 0 for v in scales):
             raise ValueError(f"scales must be three positive widths (rad, rad/s, m), got {scales}")
         self.scales = (float(scales[0]), float(scales[1]), float(scales[2]))
+        if not launch_boost >= 0:
+            raise ValueError(f"launch_boost must be non-negative, got {launch_boost}")
+        self.launch_boost = float(launch_boost)
+        # Per reference, the chance of each recorded step as a start: 1 + launch_boost
+        # from 0.5 s before the lift-off to the touchdown (the push-off and the flight).
+        self._start_p = []
+        period = venv.config["control_rate"] ** -1
+        for o in motions.obs:
+            steps = np.arange(0, len(o), motions.every)
+            air = np.flatnonzero(o[:, OBS_INDEX["contact"]] < 0.5)
+            w = np.ones(len(steps))
+            if len(air):
+                w[(steps >= air[0] - 0.5 / period) & (steps <= air[-1])] += launch_boost
+            self._start_p.append(w / w.sum())
         self.rng = np.random.default_rng(seed)
         self._ref = np.zeros(venv.num_envs, int)
         self._t = np.zeros(venv.num_envs, int)
@@ -129,7 +145,12 @@ class ImitationVecEnv(VecEnvWrapper):
     def _restart(self, i: int) -> np.ndarray:
         m = self.motions
         k = int(self.rng.integers(len(m.targets)))
-        j = 0 if self.rng.random() < self.start_prob else int(self.rng.integers(len(m.snapshots[k])))
+        if self.rng.random() < self.start_prob:
+            j = 0
+        elif self.launch_boost > 0:
+            j = int(self.rng.choice(len(m.snapshots[k]), p=self._start_p[k]))
+        else:  # uniform (the stream the recipe's runs drew)
+            j = int(self.rng.integers(len(m.snapshots[k])))
         self._ref[i], self._t[i] = k, j * m.every
         return self.hopper.set_env_snapshot(i, m.snapshots[k][j])
 
