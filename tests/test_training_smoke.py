@@ -277,6 +277,21 @@ def test_resume_continues_a_shipped_run_from_its_best_checkpoint(
         train.main(["--resume", str(shipped), "--run-dir", str(tmp_path / "runs"), *TINY])
 
 
+def test_resume_from_a_periodic_checkpoint_continues_it(runs: dict[str, Path], tmp_path: Path) -> None:
+    """A run stopped before its end has no final model: --resume continues one of its
+    periodic checkpoints, with that checkpoint's statistics and the run's settings."""
+    from stable_baselines3 import PPO
+
+    from training import train
+
+    ckpt = runs["ppo"] / "checkpoints" / "model_512_steps.zip"
+    assert train.resume_files(ckpt) == (ckpt, ckpt.with_name("model_vecnormalize_512_steps.pkl"))
+    assert train.run_folder(ckpt) == runs["ppo"]
+    out = train.main(["--resume", str(ckpt), "--run-dir", str(tmp_path), *TINY])
+    assert out.name == f"{runs['ppo'].name}_resumed"
+    assert PPO.load(out / "final_model.zip").num_timesteps >= 1024
+
+
 def test_resume_from_a_best_folder_continues_that_checkpoint(runs: dict[str, Path], tmp_path: Path) -> None:
     """--resume RUN/best continues the kept checkpoint of a run that also has a final
     model, with the run's settings (here its error integral) and name; with

@@ -92,11 +92,10 @@ def imitation_reward(obs: np.ndarray, ref: np.ndarray, scales: tuple[float, floa
 class ImitationVecEnv(VecEnvWrapper):
     """A `HopperVecEnv` whose episodes start from the reference hops' states (one of the
     references at its start with probability `start_prob`, otherwise at a drawn recorded
-    step), whose reward gains `weight` × `imitation_reward` (kernel widths
-    `scales`) against the reference the episode started on, at the same time, and whose
-    episodes end early
-    (a termination) when a joint angle is more than `terminate` rad from it. After a
-    reference ends its last state stays the target. `launch_boost` > 0 draws the steps
+    step), whose reward gains `weight` × `imitation_reward` (kernel widths `scales`)
+    against the reference the episode started on, at the same time, and whose episodes
+    end early (a termination) when a joint angle is more than `terminate` rad from it.
+    After a reference ends its last state stays the target. `launch_boost` > 0 draws the steps
     from 0.5 s before the lift-off to the touchdown 1 + `launch_boost` times as often."""
 
     def __init__(

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -90,7 +91,12 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ap.add_argument("--residual-base", default=d.residual_base, choices=["paper", "robust"])
     ap.add_argument("--residual-gate", type=float, default=d.residual_gate)
     ap.add_argument("--residual-hold", type=int, default=d.residual_hold)
-    ap.add_argument("--resume", default=None, metavar="RUN_DIR")
+    ap.add_argument(
+        "--resume",
+        default=None,
+        metavar="RUN",
+        help="a run folder, its best/, or one of its checkpoints/model_N_steps.zip",
+    )
     ap.add_argument("--dagger", type=int, default=d.dagger)
     ap.add_argument("--n-envs", type=int, default=None)
     ap.add_argument("--critic-warmup", type=int, default=d.critic_warmup)
@@ -166,18 +172,28 @@ def resolve_config(args: Args) -> dict[str, Any]:
     return cfg
 
 
+# A periodic checkpoint: RUN/checkpoints/model_N_steps.zip (SB3's CheckpointCallback).
+_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip")
+
+
 def run_folder(path: Path) -> Path:
     """The run folder of `path`: `path` itself, or the run a `best/` checkpoint folder
-    belongs to."""
+    or a periodic checkpoint (`checkpoints/model_N_steps.zip`) belongs to."""
+    if _CHECKPOINT.fullmatch(path.name) and path.parent.name == "checkpoints":
+        return path.parent.parent
     if not (path / "config.yaml").exists() and path.name == "best" and (path.parent / "config.yaml").exists():
         return path.parent
     return path
 
 
 def resume_files(run: Path) -> tuple[Path, Path]:
-    """The model and VecNormalize statistics a resumed run continues: a `best/` folder's
-    checkpoint when given one (RUN/best), else the run's final model, else its kept
-    `best/` checkpoint (all a shipped run has)."""
+    """The model and VecNormalize statistics a resumed run continues: a periodic
+    checkpoint when given one (RUN/checkpoints/model_N_steps.zip: a run stopped before
+    its end), a `best/` folder's checkpoint when given one (RUN/best), else the run's
+    final model, else its kept `best/` checkpoint (all a shipped run has)."""
+    m = _CHECKPOINT.fullmatch(run.name)
+    if m and run.is_file():
+        return run, run.with_name(f"model_vecnormalize_{m[1]}_steps.pkl")
     if run_folder(run) != run and (run / "model.zip").exists():
         return run / "model.zip", run / "vecnormalize.pkl"
     if (run / "final_model.zip").exists():
