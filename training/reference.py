@@ -137,6 +137,10 @@ class ImitationVecEnv(VecEnvWrapper):
             if len(air):
                 w[(steps >= air[0] - 0.5 / period) & (steps <= air[-1])] += launch_boost
             self._start_p.append(w / w.sum())
+        # The references as one array, each padded with its last row (the rebalanced
+        # state stays the target), so the step looks every env's row up at once.
+        longest = max(len(o) for o in motions.obs)
+        self._padded = np.stack([np.pad(o, ((0, longest - len(o)), (0, 0)), "edge") for o in motions.obs])
         self.rng = np.random.default_rng(seed)
         self._ref = np.zeros(venv.num_envs, int)
         self._t = np.zeros(venv.num_envs, int)
@@ -153,10 +157,6 @@ class ImitationVecEnv(VecEnvWrapper):
         self._ref[i], self._t[i] = k, j * m.every
         return self.hopper.set_env_snapshot(i, m.snapshots[k][j])
 
-    def _reference(self) -> np.ndarray:
-        refs = [self.motions.obs[k] for k in self._ref]
-        return np.stack([o[min(t, len(o) - 1)] for o, t in zip(refs, self._t, strict=True)])
-
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
         for i in range(self.num_envs):
@@ -172,7 +172,7 @@ class ImitationVecEnv(VecEnvWrapper):
         reached = obs.copy()
         for i in np.flatnonzero(dones):
             reached[i] = infos[i]["terminal_observation"]
-        ref = self._reference()
+        ref = self._padded[self._ref, np.minimum(self._t, self._padded.shape[1] - 1)]
         rewards = rewards + self.weight * imitation_reward(reached, ref, self.scales).astype(np.float32)
         off = np.abs(reached[:, _POSE] - ref[:, _POSE]).max(axis=1) > self.terminate
         for i in np.flatnonzero(off & ~dones):
