@@ -60,6 +60,16 @@ train-balance-robust: build ## Balance-v1 experiment: PPO with an error-integral
 		--hp 'env_kwargs={control_rate: 100, $(patsubst {%,%,$(ROBUST_BALANCE))' --hp 'eval_env_kwargs=$(ROBUST_BALANCE)'
 	$(PY) -m training.select_checkpoint runs/Balance-v1_ppo_integral_$(SEED)
 
+# The robust Balance experiment, continued (issue 9, item 3): from the shipped integral
+# agent blended with a linear fit of the analytic controller, Augmented Random Search
+# (sb3-contrib) on the mean outcome over the comparison's conditions (training
+# episodes disjoint from validation and comparison seeds), then the checkpoint that
+# does best on validation seeds.
+train-balance-robust-search: build ## Balance-v1 experiment: ARS over the comparison's perturbations from the integral agent blended with the analytic law's fit, then checkpoint selection (about 30 min)
+	$(PY) -m training.robust_search training/models/Balance-v1_ppo_integral_0 --run-name Balance-v1_ars_blend_$(SEED) \
+		--seed $(SEED) --blend-analytic 0.3 --updates 100
+	$(PY) -m training.select_checkpoint runs/Balance-v1_ars_blend_$(SEED)
+
 train-balance-dagger: build ## train the shipped DAgger-warm-started Balance agent (about 6 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v0 --dagger 6 --total-timesteps 1000000 \
 		--eval-freq 250000 $(EVAL) $(DAGGER_HP)
@@ -169,4 +179,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-robust train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

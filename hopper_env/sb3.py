@@ -1,6 +1,7 @@
 """A stable-baselines3 `VecEnv` over the Rust batch, so SB3 trains on it directly, the
 residual wrapper that adds an agent's action to the analytic controller's, and the
-wrapper that gives a policy the integral of its balance errors."""
+observation wrappers of the learned balancers (error integrals, a low-pass filter, a
+choice of columns)."""
 
 from __future__ import annotations
 
@@ -387,8 +388,19 @@ class ObservationFilterVecEnv(VecEnvWrapper):
         return y.copy(), rewards, dones, infos
 
 
-# The errors an `ErrorIntegralVecEnv` integrates: those from the balanced configuration.
+# The errors an `ErrorIntegralVecEnv` integrates: those from the balanced configuration,
+# and the names of the columns it appends.
 _INTEGRATED = [OBS_INDEX[k] for k in ("q1_error", "q2_error")]
+INTEGRAL_NAMES = ("q1_error_integral", "q2_error_integral")
+
+
+def observation_names(venv: Any) -> list[str]:
+    """The name of each observation column of `venv` (a `HopperVecEnv` or a wrapper of
+    one): the task's `OBS_NAMES`, then what wrappers append (`INTEGRAL_NAMES`)."""
+    names = getattr(venv, "obs_names", None)
+    if names is None:
+        names = OBS_NAMES[: venv.observation_space.shape[0]]
+    return list(names)
 
 
 class ErrorIntegralVecEnv(VecEnvWrapper):
@@ -427,6 +439,7 @@ class ErrorIntegralVecEnv(VecEnvWrapper):
         )
         super().__init__(venv, observation_space=space)
         self.integral = np.zeros((self.num_envs, len(_INTEGRATED)), np.float32)
+        self.obs_names = [*observation_names(venv), *INTEGRAL_NAMES]
 
     def _with_integral(self, obs: np.ndarray) -> np.ndarray:
         return np.concatenate([obs, self.integral], axis=1, dtype=np.float32)
@@ -454,3 +467,38 @@ class ErrorIntegralVecEnv(VecEnvWrapper):
         # An ended env's obs is its next episode's first: its integral restarts at zero.
         self.integral[dones] = 0.0
         return self._with_integral(obs), rewards, dones, infos
+
+
+class ObservationSelectVecEnv(VecEnvWrapper):
+    """Passes the policy only the observation columns named in `keep`, in that order
+    (names from `observation_names`: the task's `OBS_NAMES` and the error integrals).
+
+    For a policy that should not act on some measurements: a linear balance law given the
+    foot's position and rates as well learns large gains on them (README, "Training"),
+    which pass sensor noise to the torque; given only the goal-relative features it can
+    express eq (13) and little else (PPO did not learn the recovery that way: README,
+    "Random search on the comparison's measure"). A finished episode's
+    ``terminal_observation`` is selected too.
+    """
+
+    def __init__(self, venv: Any, keep: Sequence[str]) -> None:
+        names = observation_names(venv)
+        keep = list(keep)
+        unknown = [k for k in keep if k not in names]
+        if unknown or not keep or len(set(keep)) != len(keep):
+            raise ValueError(f"keep must name distinct columns of {names}, got {keep}")
+        self.columns = np.array([names.index(k) for k in keep])
+        space = venv.observation_space
+        super().__init__(
+            venv,
+            observation_space=spaces.Box(space.low[self.columns], space.high[self.columns], dtype=np.float32),
+        )
+        self.obs_names = keep
+
+    def reset(self) -> np.ndarray:
+        return np.asarray(self.venv.reset(), np.float32)[:, self.columns]
+
+    def step_wait(self):  # type: ignore[override]
+        obs, rewards, dones, infos = self.venv.step_wait()
+        _rewrite_terminal_observations(infos, dones, lambda i, final: final[self.columns])
+        return np.asarray(obs, np.float32)[:, self.columns], rewards, dones, infos

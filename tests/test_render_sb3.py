@@ -264,3 +264,44 @@ def test_observation_filter_low_passes_the_measurements_per_episode() -> None:
     for bad in (0.0, -1.0, float("inf"), float("nan")):
         with pytest.raises(ValueError, match="time_constant must be positive"):
             ObservationFilterVecEnv(HopperVecEnv("hopper_env/Balance-v1", 1), bad)
+
+
+def test_observation_select_passes_only_the_named_columns() -> None:
+    """ObservationSelectVecEnv: the named columns, in the order named (the error
+    integrals by their names too), with the space's bounds and the terminal observations
+    selected alike; names that are not columns, repeated or none are refused."""
+    pytest.importorskip("stable_baselines3")
+    from hopper_env.envs.core import OBS_INDEX
+    from hopper_env.sb3 import INTEGRAL_NAMES, ErrorIntegralVecEnv, HopperVecEnv, ObservationSelectVecEnv
+
+    def integral() -> ErrorIntegralVecEnv:
+        return ErrorIntegralVecEnv(HopperVecEnv("hopper_env/Balance-v1", 3, control_rate=100))
+
+    keep = ["q2_error", "X", "q2_error_integral", "q1dot"]
+    cols = [OBS_INDEX["q2_error"], OBS_INDEX["X"], 17, OBS_INDEX["q1dot"]]
+    full = integral()
+    wrapped = ObservationSelectVecEnv(integral(), keep)
+    assert full.obs_names[16:] == list(INTEGRAL_NAMES) and wrapped.obs_names == keep
+    assert wrapped.observation_space.shape == (4,)
+    np.testing.assert_array_equal(wrapped.observation_space.low, full.observation_space.low[cols])
+    np.testing.assert_array_equal(wrapped.observation_space.high, full.observation_space.high[cols])
+    wrapped.seed(7)
+    full.seed(7)
+    np.testing.assert_array_equal(wrapped.reset(), full.reset()[:, cols])
+    ended = 0
+    for _ in range(300):  # zero torque: episodes fall and restart
+        o, r, d, infos = wrapped.step(np.zeros((3, 1), np.float32))
+        p, rp, dp, pinfos = full.step(np.zeros((3, 1), np.float32))
+        np.testing.assert_array_equal(o, p[:, cols])
+        np.testing.assert_array_equal(r, rp)
+        np.testing.assert_array_equal(d, dp)
+        for i in np.flatnonzero(d):
+            np.testing.assert_array_equal(
+                infos[i]["terminal_observation"], pinfos[i]["terminal_observation"][cols]
+            )
+            ended += 1
+    assert ended > 0
+    for bad in (["q1_error_integral"], ["X", "X"], [], ["speed"]):
+        env = HopperVecEnv("hopper_env/Balance-v1", 1) if bad == ["q1_error_integral"] else integral()
+        with pytest.raises(ValueError, match="keep must name distinct columns"):
+            ObservationSelectVecEnv(env, bad)

@@ -465,3 +465,65 @@ def test_imitation_starts_from_reference_states_and_rewards_closeness() -> None:
     assert imitation_reward(ref[:1], ref[:1], widths)[0] == pytest.approx(1.0)
     near, far = (imitation_reward(ref[:1] + d, ref[:1], widths)[0] for d in (0.01, 0.05))
     assert far < near < 1.0
+
+
+def test_robust_search_corrects_a_linear_law_on_common_episodes(
+    runs: dict[str, Path], tmp_path: Path
+) -> None:
+    """training.robust_search: every group of a condition runs the same episodes; a
+    correction θ folded into the base law's weights (`merged`, saved as a PPO checkpoint)
+    scores in compare.evaluate exactly what it scored in the search, the zero correction
+    what the base scores; a short search writes checkpoints that select_checkpoint
+    judges."""
+    from training import compare, robust_search, select_checkpoint
+
+    base = compare.Trained(runs["integral"] / "best" / "model.zip")
+    env = robust_search.conditions_env(base, groups=3, episodes=2)
+    env.episode_seed = 20_000
+    rng = np.random.default_rng(1)
+    n = len(robust_search.SEARCH_FEATURES)
+    thetas = np.stack([np.zeros(n), np.zeros(n), 0.5 * rng.standard_normal(n)])
+    out = robust_search.outcomes(env, thetas).reshape(-1, 3, 2)
+    conds = compare.task_conditions("balance", quick=False)
+    assert out.shape[0] == len(conds) and set(np.unique(out)) <= {-1.0, 0.0, 1.0}
+    np.testing.assert_array_equal(out[:, 0], out[:, 1])
+    run = tmp_path / "law"
+    (run / "best").mkdir(parents=True)
+    (run / "config.yaml").write_text((runs["integral"] / "config.yaml").read_text())
+    (run / "best" / "vecnormalize.pkl").write_bytes(base.norm.read_bytes())
+    for g in (0, 2):
+        robust_search.export(env.merged(thetas[g]), base.path, run / "best" / "model.zip")
+        law = compare.Trained(run / "best" / "model.zip")
+        for k in (0, 5, len(conds) - 1):  # nominal, sensor noise, pushes
+            m = compare.evaluate(law if g else base, "balance", conds[k], 2, 20_000 + 1000 * k)
+            np.testing.assert_array_equal(out[k, g], m["success"] - m["fell"])
+
+    tiny = ["--updates", "2", "--episodes", "1", "--n-delta", "1", "--n-top", "1", "--checkpoint-every", "1"]
+    blend = ["--blend-analytic", "0.3", "--fit-episodes", "2"]
+    searched = robust_search.main(
+        [str(runs["integral"]), "--run-name", "search", "--run-dir", str(tmp_path), *tiny, *blend]
+    )
+    curve = json.loads((searched / "curve.json").read_text())
+    assert [c["update"] for c in curve] == [0, 1] and curve[1]["env_steps"] > curve[0]["env_steps"]
+    assert yaml.safe_load((searched / "config.yaml").read_text())["robust_search"]["updates"] == 2
+    assert len(list((searched / "checkpoints").glob("model_*_steps.zip"))) == 2
+    select_checkpoint.main([str(searched), "--episodes", "1", "--quick"])
+    assert json.loads((searched / "best" / "selection.json").read_text())["chosen"]
+
+
+def test_observe_trains_and_compares_on_the_named_columns(tmp_path: Path) -> None:
+    """The hyperparameter `observe: [names]` gives the policy those columns only, in
+    training and when compare.py rebuilds the run's pipeline; with --residual it is refused."""
+    from training import compare, train
+
+    keep = "[q1_error, q2_error, q1dot, q2dot, Xdot, q2_error_integral]"
+    hp = ["--hp", "error_integral={bound: 1.0, window: 0.1}", "--hp", f"observe={keep}"]
+    ppo = ["--hp", "n_steps=128", "--hp", "batch_size=64", "--hp", "n_epochs=1"]
+    env = ["--env", "hopper_env/Balance-v1", "--run-dir", str(tmp_path)]
+    run = train.main(["--algo", "ppo", *env, *TINY, *hp, *ppo])
+    policy = compare.Trained(run / "best" / "model.zip")
+    assert policy.model.observation_space.shape == (6,)
+    m = compare.evaluate(policy, "balance", compare.conditions(quick=True)[0], 2, 10_000)
+    assert m["success"].shape == (2,)
+    with pytest.raises(SystemExit, match="observe is for a policy acting alone"):
+        train.main([*env, "--residual", "0.1", *TINY, *hp])

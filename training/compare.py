@@ -129,6 +129,7 @@ class Trained(Policy):
         self.residual_hold = int(args.get("residual_hold", 1))
         self.error_integral: dict[str, float] | None = cfg["hyperparams"].get("error_integral")
         self.obs_filter: dict[str, float] | None = cfg["hyperparams"].get("obs_filter")
+        self.observe: list[str] | None = cfg["hyperparams"].get("observe")
         self.task = "balance" if "Balance" in args["env"] else "hop"
         self.env_id = args["env"]
         # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
@@ -146,7 +147,7 @@ class Trained(Policy):
         from stable_baselines3.common.vec_env import VecNormalize
 
         from hopper_env import AnalyticPolicy
-        from hopper_env.sb3 import ErrorIntegralVecEnv, ObservationFilterVecEnv
+        from hopper_env.sb3 import ErrorIntegralVecEnv, ObservationFilterVecEnv, ObservationSelectVecEnv
 
         self.base = AnalyticPolicy(venv, robust=self.residual_robust) if self.residual > 0 else None
         self._held: np.ndarray | None = None
@@ -156,6 +157,8 @@ class Trained(Policy):
             venv = ObservationFilterVecEnv(venv, **self.obs_filter)
         if self.error_integral:
             venv = ErrorIntegralVecEnv(venv, **self.error_integral)
+        if self.observe:
+            venv = ObservationSelectVecEnv(venv, self.observe)
         if self.norm.exists():
             # The run's statistics, frozen: the model sees normalised observations.
             self.norm_env = VecNormalize.load(str(self.norm), venv)

@@ -24,6 +24,7 @@ KEEP = [
     "best/vecnormalize.pkl",
     "best/best.json",
     "best/selection.json",  # training.select_checkpoint: the candidates and the one kept
+    "curve.json",  # training.robust_search: the outcome per update
 ]
 
 

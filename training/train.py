@@ -305,8 +305,9 @@ def main(argv: list[str] | None = None) -> Path:
         raise SystemExit(
             "--residual-base, --residual-gate and --residual-hold shape a residual: add --residual SCALE"
         )
-    if args.residual > 0 and cfg.get("obs_filter"):
-        raise SystemExit("obs_filter is for a policy acting alone: it cannot be combined with --residual")
+    for key in ("obs_filter", "observe"):
+        if args.residual > 0 and cfg.get(key):
+            raise SystemExit(f"{key} is for a policy acting alone: it cannot be combined with --residual")
     if args.residual > 0 and cfg.get("error_integral"):
         # compare.py's residual reads the raw observation, and a held residual's integral
         # would step per hold: the two are not combined.
@@ -320,7 +321,13 @@ def main(argv: list[str] | None = None) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import hopper_env  # noqa: F401
-    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv, ObservationFilterVecEnv, ResidualVecEnv
+    from hopper_env.sb3 import (
+        ErrorIntegralVecEnv,
+        HopperVecEnv,
+        ObservationFilterVecEnv,
+        ObservationSelectVecEnv,
+        ResidualVecEnv,
+    )
 
     torch.set_num_threads(args.threads)
     name = args.run_name or (
@@ -373,6 +380,10 @@ def main(argv: list[str] | None = None) -> Path:
             # `error_integral: {bound: B, window: W}`: the policy also observes its balance
             # errors' integrals (hopper_env.sb3.ErrorIntegralVecEnv).
             venv = ErrorIntegralVecEnv(venv, **cfg["error_integral"])
+        if cfg.get("observe"):
+            # `observe: [names]`: the policy sees only these columns
+            # (hopper_env.sb3.ObservationSelectVecEnv).
+            venv = ObservationSelectVecEnv(venv, cfg["observe"])
         return VecMonitor(venv)
 
     # What a resumed run continues: its model and normalisation statistics.
@@ -411,6 +422,7 @@ def main(argv: list[str] | None = None) -> Path:
             "dagger",
             "error_integral",
             "obs_filter",
+            "observe",
             "freeze_normalization",
             "imitation",
         )
