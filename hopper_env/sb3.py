@@ -502,3 +502,23 @@ class ObservationSelectVecEnv(VecEnvWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         _rewrite_terminal_observations(infos, dones, lambda i, final: final[self.columns])
         return np.asarray(obs, np.float32)[:, self.columns], rewards, dones, infos
+
+
+def observation_pipeline(
+    venv: Any,
+    obs_filter: dict[str, float] | None = None,
+    error_integral: dict[str, float] | None = None,
+    observe: Sequence[str] | None = None,
+) -> Any:
+    """`venv` behind a learned balancer's observation wrappers, in the one order training
+    and evaluation both use: the low-pass filter (`ObservationFilterVecEnv`), the error
+    integrals (`ErrorIntegralVecEnv`), the choice of columns (`ObservationSelectVecEnv`);
+    each only where its settings are given (the run's `obs_filter`, `error_integral` and
+    `observe` hyperparameters)."""
+    if obs_filter:
+        venv = ObservationFilterVecEnv(venv, **obs_filter)
+    if error_integral:
+        venv = ErrorIntegralVecEnv(venv, **error_integral)
+    if observe:
+        venv = ObservationSelectVecEnv(venv, observe)
+    return venv

@@ -147,18 +147,13 @@ class Trained(Policy):
         from stable_baselines3.common.vec_env import VecNormalize
 
         from hopper_env import AnalyticPolicy
-        from hopper_env.sb3 import ErrorIntegralVecEnv, ObservationFilterVecEnv, ObservationSelectVecEnv
+        from hopper_env.sb3 import observation_pipeline
 
         self.base = AnalyticPolicy(venv, robust=self.residual_robust) if self.residual > 0 else None
         self._held: np.ndarray | None = None
         self._age = np.zeros(venv.num_envs, int)
         self.norm_env = None
-        if self.obs_filter:
-            venv = ObservationFilterVecEnv(venv, **self.obs_filter)
-        if self.error_integral:
-            venv = ErrorIntegralVecEnv(venv, **self.error_integral)
-        if self.observe:
-            venv = ObservationSelectVecEnv(venv, self.observe)
+        venv = observation_pipeline(venv, self.obs_filter, self.error_integral, self.observe)
         if self.norm.exists():
             # The run's statistics, frozen: the model sees normalised observations.
             self.norm_env = VecNormalize.load(str(self.norm), venv)

@@ -321,13 +321,7 @@ def main(argv: list[str] | None = None) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import hopper_env  # noqa: F401
-    from hopper_env.sb3 import (
-        ErrorIntegralVecEnv,
-        HopperVecEnv,
-        ObservationFilterVecEnv,
-        ObservationSelectVecEnv,
-        ResidualVecEnv,
-    )
+    from hopper_env.sb3 import HopperVecEnv, ResidualVecEnv, observation_pipeline
 
     torch.set_num_threads(args.threads)
     name = args.run_name or (
@@ -372,18 +366,11 @@ def main(argv: list[str] | None = None) -> Path:
             venv = ResidualVecEnv(
                 venv, scale=args.residual, robust=robust, gate=args.residual_gate, hold=args.residual_hold
             )
-        if cfg.get("obs_filter"):
-            # `obs_filter: {time_constant: T}`: the policy sees its measurements low-pass
-            # filtered (hopper_env.sb3.ObservationFilterVecEnv), as part of the agent.
-            venv = ObservationFilterVecEnv(venv, **cfg["obs_filter"])
-        if cfg.get("error_integral"):
-            # `error_integral: {bound: B, window: W}`: the policy also observes its balance
-            # errors' integrals (hopper_env.sb3.ErrorIntegralVecEnv).
-            venv = ErrorIntegralVecEnv(venv, **cfg["error_integral"])
-        if cfg.get("observe"):
-            # `observe: [names]`: the policy sees only these columns
-            # (hopper_env.sb3.ObservationSelectVecEnv).
-            venv = ObservationSelectVecEnv(venv, cfg["observe"])
+        # `obs_filter: {time_constant: T}` (measurements low-pass filtered), `error_integral:
+        # {bound: B, window: W}` (the balance errors' integrals observed), `observe: [names]`
+        # (only these columns): the agent's observation, as compare.py rebuilds it.
+        wrappers = ("obs_filter", "error_integral", "observe")
+        venv = observation_pipeline(venv, *(cfg.get(k) for k in wrappers))
         return VecMonitor(venv)
 
     # What a resumed run continues: its model and normalisation statistics.
