@@ -70,6 +70,14 @@ train-balance-robust-search: build ## Balance-v1 experiment: ARS over the compar
 		--seed $(SEED) --blend-analytic 0.3 --updates 100
 	$(PY) -m training.select_checkpoint runs/Balance-v1_ars_blend_$(SEED)
 
+# ... then the shipped search's law behind a low-pass filter of its measured inputs (10 ms)
+# with the error integral's window widened to 0.2, searched again for 20 updates from
+# there; the start law and its 4 checkpoints judged on validation seeds.
+train-balance-robust-filter: build ## Balance-v1 experiment: the ARS agent behind a 10 ms observation filter, integral window 0.2, 20 more ARS updates, then checkpoint selection (about 20 min)
+	$(PY) -m training.robust_search training/models/Balance-v1_ars_blend_0 --run-name Balance-v1_ars_filter_$(SEED) \
+		--seed $(SEED) --obs-filter 0.01 --integral-window 0.2 --updates 20
+	$(PY) -m training.select_checkpoint runs/Balance-v1_ars_filter_$(SEED)
+
 train-balance-dagger: build ## train the shipped DAgger-warm-started Balance agent (about 6 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v0 --dagger 6 --total-timesteps 1000000 \
 		--eval-freq 250000 $(EVAL) $(DAGGER_HP)
@@ -179,4 +187,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

@@ -527,3 +527,45 @@ def test_observe_trains_and_compares_on_the_named_columns(tmp_path: Path) -> Non
     assert m["success"].shape == (2,)
     with pytest.raises(SystemExit, match="observe is for a policy acting alone"):
         train.main([*env, "--residual", "0.1", *TINY, *hp])
+
+
+def test_robust_search_behind_a_filter_and_window_saves_that_pipeline(
+    runs: dict[str, Path], tmp_path: Path
+) -> None:
+    """--obs-filter and --integral-window search the law behind a changed pipeline: the
+    run's config carries it, and compare.Trained rebuilds it for every checkpoint; bad
+    values are refused before anything is written."""
+    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv, ObservationFilterVecEnv
+    from training import compare, robust_search
+
+    tiny = ["--updates", "1", "--episodes", "1", "--n-delta", "1", "--n-top", "1", "--checkpoint-every", "1"]
+    pipe = ["--obs-filter", "0.01", "--integral-window", "0.2"]
+    base = [str(runs["integral"]), "--run-dir", str(tmp_path)]
+    searched = robust_search.main([*base, "--run-name", "filtered", *tiny, *pipe])
+    hp = yaml.safe_load((searched / "config.yaml").read_text())["hyperparams"]
+    assert hp["obs_filter"] == {"time_constant": 0.01} and hp["error_integral"]["window"] == 0.2
+    (checkpoint,) = (searched / "checkpoints").glob("model_*_steps.zip")
+    venv = compare.Trained(checkpoint).bind(HopperVecEnv("hopper_env/Balance-v1", 2))
+    integral = venv.venv
+    assert isinstance(integral, ErrorIntegralVecEnv) and integral.window == 0.2
+    assert isinstance(integral.venv, ObservationFilterVecEnv) and integral.venv.time_constant == 0.01
+    for flag, value in (("--obs-filter", "0"), ("--integral-window", "-1")):
+        with pytest.raises(SystemExit, match=flag):
+            robust_search.main([*base, "--run-name", "bad", *tiny, flag, value])
+    assert not (tmp_path / "bad").exists()
+
+
+def test_plot_draws_trained_and_searched_runs(tmp_path: Path) -> None:
+    """training/plot.py draws a PPO run's evaluations and a random search's curve.json
+    (the shipped runs' own files) into one figure; a folder with neither is refused."""
+    from training import plot
+
+    models = Path(__file__).resolve().parents[1] / "training" / "models"
+    out = tmp_path / "curves.png"
+    plot.main([str(models / "Balance-v1_ppo_0"), str(models / "Balance-v1_ars_filter_0"), "--out", str(out)])
+    import matplotlib.image
+
+    height, width, _ = matplotlib.image.imread(out).shape
+    assert (height, width) == (720, 1300)  # two rows of 3.6 in at 100 dpi
+    with pytest.raises(SystemExit, match="no run with"):
+        plot.main([str(tmp_path), "--out", str(tmp_path / "none.png")])

@@ -20,7 +20,9 @@ at a balanced rest and of the error integrals (`SEARCH_FEATURES`), relative to t
 size. `--blend-analytic B` starts it from (1 − B) × the base law + B × a linear fit of
 the analytic controller's torques (`fit_analytic`), which copes better with sensor
 noise. The observation pipeline is the base run's (its wrappers and frozen
-normalisation statistics, `compare.Trained.bind`), so every `--checkpoint-every`
+normalisation statistics, `compare.Trained.bind`), or that with a low-pass filter in
+front (`--obs-filter`) and the error integral's window changed (`--integral-window`),
+written into the run's config; every `--checkpoint-every`
 updates the current law is saved as a PPO checkpoint of the base's form,
 `checkpoints/model_<env steps>_steps.zip`, for `training.select_checkpoint` to judge on
 validation seeds; `curve.json` has, per update, the candidates' mean outcome and the
@@ -313,6 +315,20 @@ def main(argv: list[str] | None = None) -> Path:
         "(the integral weights stay the base's)",
     )
     ap.add_argument("--fit-episodes", type=int, default=64, help="analytic episodes per fit condition")
+    ap.add_argument(
+        "--obs-filter",
+        type=float,
+        default=None,
+        help="search the law behind a low-pass filter of this time constant [s] on the measured "
+        "observation (hopper_env.sb3.ObservationFilterVecEnv; default: the base's pipeline)",
+    )
+    ap.add_argument(
+        "--integral-window",
+        type=float,
+        default=None,
+        help="integrate the errors only below this balance error (ErrorIntegralVecEnv's window; "
+        "default: the base's)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
@@ -328,6 +344,18 @@ def main(argv: list[str] | None = None) -> Path:
         raise SystemExit("robust_search searches a linear actor (policy net_arch pi=[])")
     if not base.norm.exists():
         raise SystemExit("robust_search needs the base run's normalisation statistics (vecnormalize.pkl)")
+    # A changed pipeline (filter, integration window) keeps the base's frozen statistics,
+    # so the base's weights mean the same gains on the (now filtered or windowed) features.
+    if args.obs_filter is not None:
+        if not (np.isfinite(args.obs_filter) and args.obs_filter > 0):
+            raise SystemExit(f"--obs-filter must be a positive time constant, got {args.obs_filter}")
+        base.obs_filter = {"time_constant": args.obs_filter}
+    if args.integral_window is not None:
+        if not base.error_integral:
+            raise SystemExit("--integral-window needs a base with error integrals (error_integral)")
+        if not args.integral_window > 0:
+            raise SystemExit(f"--integral-window must be positive, got {args.integral_window}")
+        base.error_integral = {**base.error_integral, "window": args.integral_window}
     run = args.run_dir / args.run_name
     (run / "checkpoints").mkdir(parents=True, exist_ok=True)
     (run / "best").mkdir(exist_ok=True)
@@ -335,6 +363,10 @@ def main(argv: list[str] | None = None) -> Path:
     # The run's config is its base's (compare.Trained rebuilds the same wrappers from it)
     # plus this search's settings.
     cfg["robust_search"] = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
+    # ... with the pipeline the search ran behind (compare.Trained reads these).
+    for key, value in (("obs_filter", base.obs_filter), ("error_integral", base.error_integral)):
+        if value:
+            cfg["hyperparams"][key] = value
     (run / "config.yaml").write_text(yaml.safe_dump(cfg))
     stats = base.norm
     start = linear_law(base)
