@@ -124,11 +124,11 @@ train-hop-scratch: build ## train the shipped from-scratch Hop agent (about 2 mi
 paper: build ## regenerate the paper's figures and numbers into docs/figures
 	$(PY) -m hopper_env.paper docs/figures
 
-test-rust: ## Rust tests of the physics core
-	cargo test --release --workspace --exclude hopper_py
+test-rust: ## Rust tests of the physics core (optimised, without the extension's fat LTO: Cargo.toml's ci profile)
+	cargo test --profile ci --workspace --exclude hopper_py
 
 test-python: build ## pytest of the bindings, and the stub check
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto
 	$(PY) -m mypy.stubtest hopper_env._core
 
 lint: venv ## cargo fmt/clippy/doc, ruff check/format

@@ -292,6 +292,28 @@ def test_resume_from_a_periodic_checkpoint_continues_it(runs: dict[str, Path], t
     assert PPO.load(out / "final_model.zip").num_timesteps >= 1024
 
 
+def test_checkpoint_names_are_the_callbacks(runs: dict[str, Path], tmp_path: Path) -> None:
+    """`training.checkpoints` reads the files SB3's CheckpointCallback wrote in a real run:
+    every model with its statistics, in the order of their steps (numeric, not by name)."""
+    from training import checkpoints
+
+    written = list((runs["ppo"] / "checkpoints").glob("model_*_steps.zip"))
+    found = checkpoints.in_run(runs["ppo"])
+    assert sorted(found) == sorted(written) and len(found) >= 1
+    steps = [checkpoints.steps(p) for p in found]
+    assert all(isinstance(n, int) and n > 0 for n in steps)
+    assert all(checkpoints.stats_path(p).is_file() for p in found)
+    assert checkpoints.model_path(runs["ppo"], steps[0]) == found[0]
+    assert checkpoints.steps(Path("model_9_steps.pkl")) is None
+    with pytest.raises(ValueError, match="not a periodic checkpoint"):
+        checkpoints.stats_path(runs["ppo"] / "final_model.zip")
+    # The order is the steps', which the names' would not be (512 after 1024 by name).
+    for n in (1024, 512, 4096):
+        checkpoints.model_path(tmp_path, n).parent.mkdir(exist_ok=True)
+        checkpoints.model_path(tmp_path, n).touch()
+    assert [checkpoints.steps(p) for p in checkpoints.in_run(tmp_path)] == [512, 1024, 4096]
+
+
 def test_resume_from_a_best_folder_continues_that_checkpoint(runs: dict[str, Path], tmp_path: Path) -> None:
     """--resume RUN/best continues the kept checkpoint of a run that also has a final
     model, with the run's settings (here its error integral) and name; with

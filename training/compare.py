@@ -31,6 +31,7 @@ import yaml
 
 from hopper_env import HOP_TOLERANCE
 from hopper_env.envs.core import METRICS
+from training import checkpoints
 
 HOP_LENGTHS = [0.3, 0.4, 0.5, 0.6, 0.7]
 # HopSequence's episodes: three of the Hop lengths back to back, five orders (every length
@@ -137,10 +138,10 @@ class Trained(Policy):
         self.name = run.name if path.name in ("final_model.zip", "model.zip") else f"{run.name}/{path.stem}"
         self.model = {"ppo": PPO, "sac": SAC}[self.algo].load(path, device="cpu")
         # A checkpoint's own statistics: best/'s, or a periodic checkpoint's
-        # (checkpoints/model_vecnormalize_<steps>_steps.pkl beside model_<steps>_steps.zip).
+        # (`checkpoints.stats_path`).
         own = path.parent / "vecnormalize.pkl"
-        if path.stem.startswith("model_") and path.stem.endswith("_steps"):
-            own = path.with_name(path.stem.replace("model_", "model_vecnormalize_", 1) + ".pkl")
+        if checkpoints.steps(path) is not None:
+            own = checkpoints.stats_path(path)
         self.norm = own if own.exists() else run / "vecnormalize.pkl"
 
     def bind(self, venv: Any) -> Any:

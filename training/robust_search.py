@@ -44,7 +44,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from hopper_env.sb3 import INTEGRAL_NAMES, observation_names
-from training import compare
+from training import checkpoints, compare
 
 TRAINING_SEED = 1_000_000
 
@@ -357,7 +357,7 @@ def main(argv: list[str] | None = None) -> Path:
             raise SystemExit(f"--integral-window must be positive, got {args.integral_window}")
         base.error_integral = {**base.error_integral, "window": args.integral_window}
     run = args.run_dir / args.run_name
-    (run / "checkpoints").mkdir(parents=True, exist_ok=True)
+    (run / checkpoints.FOLDER).mkdir(parents=True, exist_ok=True)
     (run / "best").mkdir(exist_ok=True)
     cfg = yaml.safe_load((args.base / "config.yaml").read_text())
     # The run's config is its base's (compare.Trained rebuilds the same wrappers from it)
@@ -396,9 +396,9 @@ def main(argv: list[str] | None = None) -> Path:
     )
 
     def save(tag: int) -> None:
-        out = run / "checkpoints" / f"model_{tag}_steps.zip"
+        out = checkpoints.model_path(run, tag)
         export(env.merged(model.weights.numpy().astype(np.float64)), base_model, out)
-        shutil.copy2(stats, run / "checkpoints" / f"model_vecnormalize_{tag}_steps.pkl")
+        shutil.copy2(stats, checkpoints.stats_path(out))
 
     # best/ starts as the search's starting law: select_checkpoint keeps it unless a
     # search step beats it.

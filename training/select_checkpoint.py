@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 
-from training import compare
+from training import checkpoints, compare
 
 VALIDATION_SEED = 10_000
 
@@ -46,10 +45,7 @@ def main(argv: list[str] | None = None) -> Path:
     run: Path = args.run
     best = run / "best"
     task = compare.Trained(best / "model.zip").task
-    candidates = sorted(
-        (run / "checkpoints").glob("model_*_steps.zip"),
-        key=lambda p: int(re.findall(r"\d+", p.stem)[0]),
-    )
+    candidates = checkpoints.in_run(run)
     results = {}
     for path in [best / "model.zip", *candidates]:
         results[str(path.relative_to(run))] = s = score(path, task, args.episodes, args.seed, args.quick)
@@ -57,9 +53,9 @@ def main(argv: list[str] | None = None) -> Path:
     chosen = max(results, key=lambda k: results[k]["score"])
     src = run / chosen
     if src.parent != best:
-        steps = int(re.findall(r"\d+", src.stem)[0])
+        steps = checkpoints.steps(src)
         shutil.copy2(src, best / "model.zip")
-        shutil.copy2(src.with_name(f"model_vecnormalize_{steps}_steps.pkl"), best / "vecnormalize.pkl")
+        shutil.copy2(checkpoints.stats_path(src), best / "vecnormalize.pkl")
         (best / "best.json").write_text(json.dumps({"timesteps": steps, **results[chosen]}, indent=2))
     (best / "selection.json").write_text(
         json.dumps(

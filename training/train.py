@@ -20,13 +20,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+from training import checkpoints
 
 
 @dataclass
@@ -172,14 +173,10 @@ def resolve_config(args: Args) -> dict[str, Any]:
     return cfg
 
 
-# A periodic checkpoint: RUN/checkpoints/model_N_steps.zip (SB3's CheckpointCallback).
-_CHECKPOINT = re.compile(r"model_(\d+)_steps\.zip")
-
-
 def run_folder(path: Path) -> Path:
     """The run folder of `path`: `path` itself, or the run a `best/` checkpoint folder
     or a periodic checkpoint (`checkpoints/model_N_steps.zip`) belongs to."""
-    if _CHECKPOINT.fullmatch(path.name) and path.parent.name == "checkpoints":
+    if checkpoints.steps(path) is not None and path.parent.name == checkpoints.FOLDER:
         return path.parent.parent
     if not (path / "config.yaml").exists() and path.name == "best" and (path.parent / "config.yaml").exists():
         return path.parent
@@ -191,9 +188,8 @@ def resume_files(run: Path) -> tuple[Path, Path]:
     checkpoint when given one (RUN/checkpoints/model_N_steps.zip: a run stopped before
     its end), a `best/` folder's checkpoint when given one (RUN/best), else the run's
     final model, else its kept `best/` checkpoint (all a shipped run has)."""
-    m = _CHECKPOINT.fullmatch(run.name)
-    if m and run.is_file():
-        return run, run.with_name(f"model_vecnormalize_{m[1]}_steps.pkl")
+    if checkpoints.steps(run) is not None and run.is_file():
+        return run, checkpoints.stats_path(run)
     if run_folder(run) != run and (run / "model.zip").exists():
         return run / "model.zip", run / "vecnormalize.pkl"
     if (run / "final_model.zip").exists():
@@ -475,7 +471,7 @@ def main(argv: list[str] | None = None) -> Path:
         ),
         CheckpointCallback(
             save_freq=max(args.checkpoint_freq // n, 1),
-            save_path=str(run / "checkpoints"),
+            save_path=str(run / checkpoints.FOLDER),
             name_prefix="model",
             save_vecnormalize=True,
         ),

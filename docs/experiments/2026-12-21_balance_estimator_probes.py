@@ -1,0 +1,202 @@
+"""Probes of two state estimators in front of the shipped robust Balance law (issue 9,
+item 3; results in 2026-12-21_balance_estimator_probes.json).
+
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --seed 5000000 --episodes 32
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --seed 6000000 --episodes 64
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --observer-grid
+
+Each probe runs `Balance-v1_ars_filter_0`'s law, unchanged, over the 15 conditions of
+`training.compare` on training seeds (`training.robust_search.outcomes`, the search's
+own measure), with its 10 ms first-order filter replaced by:
+
+* ``alpha_beta``: the same low-pass, but each angle (and x, y, X, the errors) is
+  predicted one period ahead with its filtered rate before the correction, so filtering
+  it lags less (time constants ``tp`` on those, ``tr`` on the rates);
+* ``observer``: the nominal model (`hopper_env.Simulator`, the paper's parameters) run
+  beside the robot with the applied torque, corrected toward each measurement by gains
+  ``k`` (``x``, ``q`` angles, ``v`` foot rate, ``w`` joint rates; the foot height, whose
+  contact spring is far too stiff for a noisy correction, only from the model), with an
+  optional estimate of a constant generalised-acceleration bias (``d``, the mismatch of
+  mass or friction) and a correction of the rates by the angles' innovation (``c``);
+  X, L, Ẋ and the errors are recomputed from the estimate with the model.
+
+These are experiments, not part of the package; a kept estimator would move into
+`hopper_env.sb3` beside `ObservationFilterVecEnv`, with tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+import hopper_env
+from hopper_env.sb3 import OBS_INDEX, OBS_NAMES, ObservationFilterVecEnv
+from training import compare, robust_search
+
+LAW = Path("training/models/Balance-v1_ars_filter_0/best/model.zip")
+# Each measured position-like column and the rate that predicts it.
+PREDICTED_BY = {"x": "xdot", "y": "ydot", "q1": "q1dot", "q2": "q2dot", "X": "Xdot"}
+PREDICTED_BY |= {"q1_error": "q1dot", "q2_error": "q2dot"}
+RATES = ("xdot", "ydot", "q1dot", "q2dot", "Xdot", "L")
+
+
+def period_of(venv: Any) -> float:
+    return getattr(venv, "hold", 1) / float(venv.get_attr("config")[0]["control_rate"])
+
+
+class AlphaBetaVecEnv(ObservationFilterVecEnv):
+    def __init__(self, venv: Any, tp: float, tr: float) -> None:
+        super().__init__(venv, time_constant=tp)
+        h = period_of(venv)
+        names = OBS_NAMES[: len(self.filtered)]
+        self.h = h
+        self.alpha = np.where([n in RATES for n in names], -np.expm1(-h / tr), -np.expm1(-h / tp)).astype(
+            np.float32
+        )
+        pairs = [(OBS_INDEX[p], OBS_INDEX[r]) for p, r in PREDICTED_BY.items() if p in names]
+        self.pos, self.rate = (list(c) for c in zip(*pairs, strict=True))
+
+    def _filter(self, state: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        y = np.asarray(obs, np.float32).copy()
+        pred = state.copy()
+        pred[..., self.pos] += self.h * state[..., self.rate]
+        y[..., self.filtered] = (pred + self.alpha * (y - pred))[..., self.filtered]
+        return y
+
+
+class ObserverVecEnv(VecEnvWrapper):
+    BIASED = (4, 6, 7)  # ẋ, q̇1, q̇2: the rates a constant acceleration bias moves
+
+    def __init__(self, venv: Any, k: dict[str, float]) -> None:
+        super().__init__(venv)
+        cfg = venv.get_attr("config")[0]
+        self.period = period_of(venv)
+        self.limit = cfg["torque_limit"]
+        self.sim = hopper_env.Simulator(self.num_envs, num_threads=1)
+        self.substeps = round(self.period / self.sim.dt)
+        self.gain = np.zeros(8)
+        self.gain[0], self.gain[2:4], self.gain[4], self.gain[6:8] = k["x"], k["q"], k["v"], k["w"]
+        self.c, self.d_gain = k.get("c", 0.0), k.get("d", 0.0)
+        self.tau = np.zeros(self.num_envs)
+        self.bias = np.zeros((self.num_envs, 3))
+        self.y_rest = hopper_env.rest_state(0.0)[1]
+
+    def _start(self, obs: np.ndarray, idx: np.ndarray) -> None:
+        s = np.zeros((len(idx), 9))
+        s[:, :8] = obs[idx, :8]
+        s[:, 0], s[:, 1], s[:, 4:6] = 0.0, self.y_rest, 0.0  # foot at rest where it starts
+        self.sim.set_state(s, [int(i) for i in idx])
+        self.bias[idx] = 0.0
+
+    def _observation(self, obs: np.ndarray) -> np.ndarray:
+        s = self.sim.get_state()
+        y = np.asarray(obs, np.float32).copy()
+        y[:, :8] = s[:, :8]
+        y[:, OBS_INDEX["X"]], y[:, OBS_INDEX["L"]] = self.sim.X, self.sim.L
+        if y.shape[1] > OBS_INDEX["Xdot"]:
+            y[:, OBS_INDEX["Xdot"]] = self.sim.X_dot
+            y[:, OBS_INDEX["q1_error"]] = s[:, 2] - obs[:, OBS_INDEX["q1d"]]
+            y[:, OBS_INDEX["q2_error"]] = s[:, 3] - obs[:, OBS_INDEX["target"]]
+        return y
+
+    def reset(self) -> np.ndarray:
+        obs = np.asarray(self.venv.reset())
+        self._start(obs, np.arange(self.num_envs))
+        return self._observation(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.tau = np.clip(np.asarray(actions, np.float64).reshape(-1), -1, 1) * self.limit
+        self.venv.step_async(actions)
+
+    def step_wait(self):  # type: ignore[override]
+        obs, rewards, dones, infos = self.venv.step_wait()
+        obs = np.asarray(obs)
+        self.sim.step(self.tau, self.substeps)
+        s = self.sim.get_state()
+        s[:, list(self.BIASED)] += self.bias * self.period
+        innovation = obs[:, :8] - s[:, :8]
+        s[:, :8] += self.gain * innovation
+        from_angles = self.c * innovation[:, [0, 2, 3]] / self.period
+        s[:, list(self.BIASED)] += from_angles
+        self.bias += self.d_gain * (innovation[:, list(self.BIASED)] + from_angles) / self.period
+        diverged = self.sim.diverged
+        self.sim.set_state(s)
+        restart = np.flatnonzero(dones | diverged)
+        if len(restart):
+            self._start(obs, restart)
+        return self._observation(obs), rewards, dones, infos
+
+
+class Estimated(compare.Trained):
+    """The law with `estimator` where its pipeline has the low-pass filter."""
+
+    def __init__(self, path: Path, estimator: Any) -> None:
+        super().__init__(path)
+        self.estimator = estimator
+        self.obs_filter = None
+
+    def bind(self, venv: Any) -> Any:
+        return super().bind(self.estimator(venv))
+
+
+def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
+    policy = Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
+    env = robust_search.conditions_env(policy, 1, episodes)
+    env.episode_seed = seed
+    t0 = time.time()
+    out = robust_search.outcomes(env, np.zeros((1, len(env.features)))).reshape(-1, episodes)
+    recovered, fell = (out == 1).mean(1), (out == -1).mean(1)
+    row = {
+        "estimator": label,
+        "sweep_recovered": round(float(recovered[1:].mean()), 3),
+        "sweep_fell": round(float(fell[1:].mean()), 3),
+        "recovered": [round(float(r), 2) for r in recovered],
+        "fell": [round(float(f), 2) for f in fell],
+        "seconds": round(time.time() - t0),
+    }
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seed", type=int, default=5_000_000, help="first training episode seed")
+    ap.add_argument("--episodes", type=int, default=32, help="episodes per condition")
+    ap.add_argument("--observer-grid", action="store_true", help="only the observer's gain grid")
+    args = ap.parse_args()
+    torch.set_num_threads(2)
+
+    def alpha_beta(tp: float, tr: float) -> Any:
+        return lambda v: AlphaBetaVecEnv(v, tp, tr)
+
+    def observer(**k: float) -> Any:
+        return lambda v: ObserverVecEnv(v, k)
+
+    if args.observer_grid:
+        for q, w, c, d in itertools.product((0.1, 0.3), (0.05, 0.1), (0.0, 0.005), (0.001, 0.003)):
+            k = dict(x=0.1, q=q, v=0.1, w=w, c=c, d=d)
+            probe(observer(**k), f"observer {k}", args.episodes, args.seed)
+        return
+    probes = [("shipped: 10 ms low-pass", None)]
+    probes += [(f"alpha_beta tp={tp} tr=0.01", alpha_beta(tp, 0.01)) for tp in (0.01, 0.02, 0.04)]
+    for k in (
+        dict(x=1, q=1, v=1, w=1),
+        dict(x=0.1, q=0.1, v=0.1, w=0.1),
+        dict(x=0.1, q=0.1, v=0.1, w=0.1, d=0.01),
+        dict(x=0.1, q=0.1, v=0.1, w=0.1, c=0.01, d=0.01),
+    ):
+        probes.append((f"observer {k}", observer(**k)))
+    for label, estimator in probes:
+        probe(estimator, label, args.episodes, args.seed)
+
+
+if __name__ == "__main__":
+    main()
