@@ -30,6 +30,11 @@ venv: $(STAMP) ## create .venv with the Python tools
 build: venv ## build the Rust extension (release) into the venv
 	$(VENV)/bin/maturin develop --release --quiet
 
+# The tests' build of the extension: the same code with Cargo.toml's ci profile (no fat
+# LTO), which also reuses the dependencies `make test-rust` compiled with that profile.
+build-ci: venv
+	$(VENV)/bin/maturin develop --profile ci --quiet
+
 compare: build ## main job: shipped trained models against the analytic controller (table + docs/comparison/report.md)
 	$(PY) -m training.compare --out docs/comparison
 
@@ -127,7 +132,7 @@ paper: build ## regenerate the paper's figures and numbers into docs/figures
 test-rust: ## Rust tests of the physics core (optimised, without the extension's fat LTO: Cargo.toml's ci profile)
 	cargo test --profile ci --workspace --exclude hopper_py
 
-test-python: build ## pytest of the bindings, and the stub check
+test-python: build-ci ## pytest of the bindings, and the stub check
 	$(PY) -m pytest -q -n auto
 	$(PY) -m mypy.stubtest hopper_env._core
 
@@ -139,7 +144,7 @@ lint: venv ## cargo fmt/clippy/doc, ruff check/format
 	$(VENV)/bin/ruff format --check .
 
 # Venvs of their own, because they pin Gymnasium: the oldest version the envs support
-# (the suite's lower end) and RLlib's. Both import the extension that `make build` put
+# (the suite's lower end) and RLlib's. Both import the extension that `make build-ci` put
 # in the source tree (`hopper_env/_core*.so`, abi3), from the repository root.
 OLDEST_VENV := .venv-oldest
 RLLIB_VENV := .venv-rllib
@@ -154,10 +159,10 @@ $(OLDEST_VENV)/.installed $(RLLIB_VENV)/.installed: %/.installed: pyproject.toml
 # wrappers), at the oldest Gymnasium and at RLlib's; what needs SB3 is skipped there.
 CONTRACT_TESTS := tests/test_envs.py tests/test_ecosystem.py tests/test_compat.py
 
-test-oldest: build $(OLDEST_VENV)/.installed ## env contract tests at the oldest supported Gymnasium
+test-oldest: build-ci $(OLDEST_VENV)/.installed ## env contract tests at the oldest supported Gymnasium
 	PYTHONPATH=$(CURDIR) $(OLDEST_VENV)/bin/python -m pytest -q $(CONTRACT_TESTS)
 
-test-rllib: build $(RLLIB_VENV)/.installed ## RLlib smoke test (2 remote env runners) and the env contract at RLlib's Gymnasium
+test-rllib: build-ci $(RLLIB_VENV)/.installed ## RLlib smoke test (2 remote env runners) and the env contract at RLlib's Gymnasium
 	PYTHONPATH=$(CURDIR) $(RLLIB_VENV)/bin/python -m pytest -q tests/test_rllib.py $(CONTRACT_TESTS)
 
 ARGS ?= --env hopper_env/Balance-v0 --env-runners 2 --iterations 20
@@ -187,4 +192,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build build-ci compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

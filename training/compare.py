@@ -379,7 +379,7 @@ def sweep_means(task: str, results: dict[str, list[tuple[Condition, str, dict[st
 
 
 def main(argv: list[str] | None = None) -> str:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--models",
         type=Path,

@@ -17,7 +17,7 @@ import numpy as np
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", type=Path, nargs="+", help="run folders (eval/evaluations.npz or curve.json)")
     ap.add_argument("--out", type=Path, default=Path("docs/training_curves.png"))
     args = ap.parse_args(argv)

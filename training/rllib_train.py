@@ -30,7 +30,7 @@ import yaml
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--env", default="hopper_env/Balance-v0", help="a hopper_env id (Balance-v0, -v1, Hop-v0, -v1)"
     )

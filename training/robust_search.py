@@ -296,7 +296,7 @@ def export(law: tuple[np.ndarray, float], base_path: Path, out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("base", type=Path, help="a run (or shipped model folder) whose best/ has a linear actor")
     ap.add_argument("--run-name", required=True)
     ap.add_argument("--run-dir", type=Path, default=Path("runs"))

@@ -36,7 +36,7 @@ def score(path: Path, task: str, episodes: int, seed: int, quick: bool = False) 
 
 
 def main(argv: list[str] | None = None) -> Path:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path)
     ap.add_argument("--episodes", type=int, default=20, help="validation episodes per condition")
     ap.add_argument("--seed", type=int, default=VALIDATION_SEED)

@@ -82,7 +82,7 @@ class Args:
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     d = Args()
     ap.add_argument("--algo", default=d.algo, choices=["ppo", "sac"])
     ap.add_argument("--env", default=d.env)

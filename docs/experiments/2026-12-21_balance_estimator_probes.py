@@ -4,6 +4,9 @@ item 3; results in 2026-12-21_balance_estimator_probes.json).
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --seed 5000000 --episodes 32
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --seed 6000000 --episodes 64
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --observer-grid
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --low-pass
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --validate \\
+        --seed 10000 --episodes 50
 
 Each probe runs `Balance-v1_ars_filter_0`'s law, unchanged, over the 15 conditions of
 `training.compare` on training seeds (`training.robust_search.outcomes`, the search's
@@ -20,6 +23,12 @@ own measure), with its 10 ms first-order filter replaced by:
   mass or friction) and a correction of the rates by the angles' innovation (``c``);
   X, L, Ẋ and the errors are recomputed from the estimate with the model.
 
+``--low-pass`` keeps the shipped filter's form and lengthens it (20, 40, 80 ms), to see
+whether the noise cells want more filtering than the law's lag allows.
+``--validate`` judges the alpha-beta filters that did best there against the shipped
+one as `training.select_checkpoint` judges checkpoints: `training.compare.evaluate` on
+validation seeds (10000…, disjoint from training and comparison seeds).
+
 These are experiments, not part of the package; a kept estimator would move into
 `hopper_env.sb3` beside `ObservationFilterVecEnv`, with tests.
 """
@@ -27,6 +36,7 @@ These are experiments, not part of the package; a kept estimator would move into
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import json
 import time
@@ -166,11 +176,32 @@ def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any
     return row
 
 
+def validate(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
+    policy = Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
+    t0 = time.time()
+    conditions = compare.task_conditions("balance", False)
+    rows = [compare.evaluate(policy, "balance", c, episodes, seed) for c in conditions]
+    recovered = np.array([np.mean(m["success"]) for m in rows])
+    fell = np.array([np.mean(m["fell"]) for m in rows])
+    row = {
+        "estimator": label,
+        "sweep_recovered": round(float(recovered[1:].mean()), 4),
+        "sweep_fell": round(float(fell[1:].mean()), 4),
+        "recovered": [round(float(r), 2) for r in recovered],
+        "fell": [round(float(f), 2) for f in fell],
+        "seconds": round(time.time() - t0),
+    }
+    print(json.dumps(row), flush=True)
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seed", type=int, default=5_000_000, help="first training episode seed")
     ap.add_argument("--episodes", type=int, default=32, help="episodes per condition")
     ap.add_argument("--observer-grid", action="store_true", help="only the observer's gain grid")
+    ap.add_argument("--validate", action="store_true", help="the best alpha-beta filters on validation seeds")
+    ap.add_argument("--low-pass", action="store_true", help="only longer first-order filters")
     args = ap.parse_args()
     torch.set_num_threads(2)
 
@@ -180,6 +211,16 @@ def main() -> None:
     def observer(**k: float) -> Any:
         return lambda v: ObserverVecEnv(v, k)
 
+    if args.validate:
+        validate(None, "shipped: 10 ms low-pass", args.episodes, args.seed)
+        for tp in (0.01, 0.02):
+            validate(alpha_beta(tp, 0.01), f"alpha_beta tp={tp} tr=0.01", args.episodes, args.seed)
+        return
+    if args.low_pass:
+        for t in (0.02, 0.04, 0.08):
+            longer = functools.partial(ObservationFilterVecEnv, time_constant=t)
+            probe(longer, f"low-pass {t * 1e3:g} ms", args.episodes, args.seed)
+        return
     if args.observer_grid:
         for q, w, c, d in itertools.product((0.1, 0.3), (0.05, 0.1), (0.0, 0.005), (0.001, 0.003)):
             k = dict(x=0.1, q=q, v=0.1, w=w, c=c, d=d)
