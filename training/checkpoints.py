@@ -11,7 +11,8 @@ import re
 from pathlib import Path
 
 FOLDER = "checkpoints"
-_MODEL = re.compile(r"model_(\d+)_steps\.zip")
+PREFIX = "model"  # the callback's name_prefix
+_MODEL = re.compile(rf"{PREFIX}_(\d+)_steps\.zip")
 
 
 def steps(path: Path) -> int | None:
@@ -22,7 +23,7 @@ def steps(path: Path) -> int | None:
 
 def model_path(run: Path, env_steps: int) -> Path:
     """Where the checkpoint of `run` after `env_steps` env steps lies."""
-    return run / FOLDER / f"model_{env_steps}_steps.zip"
+    return run / FOLDER / f"{PREFIX}_{env_steps}_steps.zip"
 
 
 def stats_path(model: Path) -> Path:
@@ -30,10 +31,10 @@ def stats_path(model: Path) -> Path:
     n = steps(model)
     if n is None:
         raise ValueError(f"{model} is not a periodic checkpoint (model_<N>_steps.zip)")
-    return model.with_name(f"model_vecnormalize_{n}_steps.pkl")
+    return model.with_name(f"{PREFIX}_vecnormalize_{n}_steps.pkl")
 
 
 def in_run(run: Path) -> list[Path]:
     """The periodic checkpoints of `run`, in the order they were saved."""
-    found = [p for p in (run / FOLDER).glob("model_*_steps.zip") if steps(p) is not None]
+    found = [p for p in (run / FOLDER).glob(f"{PREFIX}_*_steps.zip") if steps(p) is not None]
     return sorted(found, key=lambda p: steps(p) or 0)

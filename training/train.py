@@ -472,7 +472,7 @@ def main(argv: list[str] | None = None) -> Path:
         CheckpointCallback(
             save_freq=max(args.checkpoint_freq // n, 1),
             save_path=str(run / checkpoints.FOLDER),
-            name_prefix="model",
+            name_prefix=checkpoints.PREFIX,
             save_vecnormalize=True,
         ),
     ]

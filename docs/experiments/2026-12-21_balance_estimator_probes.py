@@ -157,23 +157,28 @@ class Estimated(compare.Trained):
         return super().bind(self.estimator(venv))
 
 
-def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
-    policy = Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
-    env = robust_search.conditions_env(policy, 1, episodes)
-    env.episode_seed = seed
-    t0 = time.time()
-    out = robust_search.outcomes(env, np.zeros((1, len(env.features)))).reshape(-1, episodes)
-    recovered, fell = (out == 1).mean(1), (out == -1).mean(1)
+def report(label: str, recovered: np.ndarray, fell: np.ndarray, t0: float, digits: int) -> dict[str, Any]:
+    """Prints and returns one probe's row: the rates per condition (nominal first) and
+    their means over the 14 sweep points."""
     row = {
         "estimator": label,
-        "sweep_recovered": round(float(recovered[1:].mean()), 3),
-        "sweep_fell": round(float(fell[1:].mean()), 3),
+        "sweep_recovered": round(float(recovered[1:].mean()), digits),
+        "sweep_fell": round(float(fell[1:].mean()), digits),
         "recovered": [round(float(r), 2) for r in recovered],
         "fell": [round(float(f), 2) for f in fell],
         "seconds": round(time.time() - t0),
     }
     print(json.dumps(row), flush=True)
     return row
+
+
+def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
+    policy = Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
+    env = robust_search.conditions_env(policy, 1, episodes)
+    env.episode_seed = seed
+    t0 = time.time()
+    out = robust_search.outcomes(env, np.zeros((1, len(env.features)))).reshape(-1, episodes)
+    return report(label, (out == 1).mean(1), (out == -1).mean(1), t0, digits=3)
 
 
 def validate(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
@@ -183,16 +188,7 @@ def validate(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, 
     rows = [compare.evaluate(policy, "balance", c, episodes, seed) for c in conditions]
     recovered = np.array([np.mean(m["success"]) for m in rows])
     fell = np.array([np.mean(m["fell"]) for m in rows])
-    row = {
-        "estimator": label,
-        "sweep_recovered": round(float(recovered[1:].mean()), 4),
-        "sweep_fell": round(float(fell[1:].mean()), 4),
-        "recovered": [round(float(r), 2) for r in recovered],
-        "fell": [round(float(f), 2) for f in fell],
-        "seconds": round(time.time() - t0),
-    }
-    print(json.dumps(row), flush=True)
-    return row
+    return report(label, recovered, fell, t0, digits=4)
 
 
 def main() -> None:
