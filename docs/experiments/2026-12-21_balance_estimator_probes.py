@@ -7,6 +7,11 @@ item 3; results in 2026-12-21_balance_estimator_probes.json).
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --low-pass
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --validate \\
         --seed 10000 --episodes 50
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --mass-scaled
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --mass-scaled --validate \\
+        --seed 10000 --episodes 50
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --mass-scaled --validate \\
+        --seed 1000 --episodes 50   # the comparison's seeds, for reporting only
 
 Each probe runs `Balance-v1_ars_filter_0`'s law, unchanged, over the 15 conditions of
 `training.compare` on training seeds (`training.robust_search.outcomes`, the search's
@@ -25,6 +30,12 @@ own measure), with its 10 ms first-order filter replaced by:
 
 ``--low-pass`` keeps the shipped filter's form and lengthens it (20, 40, 80 ms), to see
 whether the noise cells want more filtering than the law's lag allows.
+``--mass-scaled`` keeps the shipped pipeline and scales the law's torque by a running
+estimate of the robot's mass factor, as the analytic controller's ``robust=True``
+balance does (`hopper_core::controller::adapt`: the knee row of the equations of
+motion, integrated over each period, against the applied torque, with the torque of
+the period before as the instrument). It is a NumPy port for this probe only; a kept
+version would call the Rust estimate through the bindings.
 ``--validate`` judges the alpha-beta filters that did best there against the shipped
 one as `training.select_checkpoint` judges checkpoints: `training.compare.evaluate` on
 validation seeds (10000…, disjoint from training and comparison seeds).
@@ -157,6 +168,71 @@ class Estimated(compare.Trained):
         return super().bind(self.estimator(venv))
 
 
+class MassScaledVecEnv(VecEnvWrapper):
+    """Scales each action by the running mass-factor estimate of `adapt.rs` (its
+    `MassEstimate` and `AdaptiveBalance::act`, ported), identified from the raw
+    observation and the applied torques."""
+
+    def __init__(self, venv: Any, prior: float = 0.01, limit: float = 2.0) -> None:
+        super().__init__(venv)
+        p = hopper_env.Params()
+        self.c2, self.c3, self.c5, self.g = p.m2 * p.lc2**2 + p.i2, p.m2 * p.l1 * p.lc2, p.m2 * p.lc2, p.g
+        self.h, self.prior, self.limit = period_of(venv), prior, limit
+        self.torque_limit = float(venv.get_attr("config")[0]["torque_limit"])
+        n = self.num_envs
+        self.suy, self.suu, self.tau = np.zeros(n), np.zeros(n), np.zeros((n, 2))
+        self.last = (np.zeros(n), np.zeros(n))
+
+    def knee_terms(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        o = np.asarray(obs, np.float64)
+        q1, q2, vx, vy, w1, w2 = (o[:, OBS_INDEX[k]] for k in ("q1", "q2", "xdot", "ydot", "q1dot", "q2dot"))
+        s12, k12, s2, k2 = np.sin(q1 + q2), np.cos(q1 + q2), np.sin(q2), np.cos(q2)
+        p2 = self.c5 * (k12 * vy - s12 * vx) + (self.c2 + self.c3 * k2) * w1 + self.c2 * w2
+        w = (
+            self.c5 * (w1 + w2) * (vx * k12 + vy * s12)
+            + self.c3 * s2 * w1 * (w1 + w2)
+            + self.c5 * self.g * k12
+        )
+        return p2, w
+
+    def factor(self) -> np.ndarray:
+        return np.clip((self.prior + self.suu) / (self.prior + self.suy), 1 / self.limit, self.limit)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self.suy[:], self.suu[:], self.tau[:] = 0.0, 0.0, 0.0
+        self.last = self.knee_terms(obs)
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        a = np.clip(np.asarray(actions, np.float64)[:, 0] * self.factor(), -1.0, 1.0)
+        self.tau = np.stack([a * self.torque_limit, self.tau[:, 0]], 1)
+        self.venv.step_async(a[:, None].astype(np.float32))
+
+    def step_wait(self):  # type: ignore[override]
+        obs, rewards, dones, infos = self.venv.step_wait()
+        ended = np.asarray(obs, np.float64).copy()
+        for i in np.flatnonzero(dones):
+            ended[i] = infos[i]["terminal_observation"]
+        p2, w = self.knee_terms(ended)
+        y = p2 - self.last[0] + 0.5 * (self.last[1] + w) * self.h
+        u, z = self.tau[:, 0] * self.h, self.tau[:, 1] * self.h
+        ok = np.isfinite(y) & np.isfinite(u) & np.isfinite(z)
+        self.suy += np.where(ok, z * y, 0.0)
+        self.suu += np.where(ok, z * u, 0.0)
+        # An ended env's obs is its next episode's first: its estimate starts again.
+        self.suy[dones], self.suu[dones], self.tau[dones] = 0.0, 0.0, 0.0
+        self.last = self.knee_terms(obs)
+        return obs, rewards, dones, infos
+
+
+class MassScaled(compare.Trained):
+    """The shipped law with its pipeline, its torque scaled by `MassScaledVecEnv`."""
+
+    def bind(self, venv: Any) -> Any:
+        return super().bind(MassScaledVecEnv(venv))
+
+
 def report(label: str, recovered: np.ndarray, fell: np.ndarray, t0: float, digits: int) -> dict[str, Any]:
     """Prints and returns one probe's row: the rates per condition (nominal first) and
     their means over the 14 sweep points."""
@@ -172,8 +248,16 @@ def report(label: str, recovered: np.ndarray, fell: np.ndarray, t0: float, digit
     return row
 
 
+def law(estimator: Any) -> compare.Trained:
+    """The shipped law: as shipped, behind `estimator` instead of its filter, or (a
+    `compare.Trained` subclass) with that policy's change."""
+    if isinstance(estimator, type):
+        return estimator(LAW)
+    return Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
+
+
 def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
-    policy = Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
+    policy = law(estimator)
     env = robust_search.conditions_env(policy, 1, episodes)
     env.episode_seed = seed
     t0 = time.time()
@@ -182,7 +266,7 @@ def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any
 
 
 def validate(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
-    policy = Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
+    policy = law(estimator)
     t0 = time.time()
     conditions = compare.task_conditions("balance", False)
     rows = [compare.evaluate(policy, "balance", c, episodes, seed) for c in conditions]
@@ -198,6 +282,7 @@ def main() -> None:
     ap.add_argument("--observer-grid", action="store_true", help="only the observer's gain grid")
     ap.add_argument("--validate", action="store_true", help="the best alpha-beta filters on validation seeds")
     ap.add_argument("--low-pass", action="store_true", help="only longer first-order filters")
+    ap.add_argument("--mass-scaled", action="store_true", help="the law's torque x a mass-factor estimate")
     args = ap.parse_args()
     torch.set_num_threads(2)
 
@@ -207,6 +292,11 @@ def main() -> None:
     def observer(**k: float) -> Any:
         return lambda v: ObserverVecEnv(v, k)
 
+    if args.mass_scaled:
+        run = validate if args.validate else probe
+        run(None, "shipped: 10 ms low-pass", args.episodes, args.seed)
+        run(MassScaled, "shipped, torque x mass-factor estimate", args.episodes, args.seed)
+        return
     if args.validate:
         validate(None, "shipped: 10 ms low-pass", args.episodes, args.seed)
         for tp in (0.01, 0.02):
