@@ -1,5 +1,6 @@
-"""Probes of two state estimators in front of the shipped robust Balance law (issue 9,
-item 3; results in 2026-12-21_balance_estimator_probes.json).
+"""Probes around the shipped robust Balance law (issue 9, item 3): two state estimators
+and longer filters in front of it, and a mass-adaptive scale behind it (results in
+2026-12-21_balance_estimator_probes.json).
 
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --seed 5000000 --episodes 32
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --seed 6000000 --episodes 64
@@ -12,6 +13,8 @@ item 3; results in 2026-12-21_balance_estimator_probes.json).
         --seed 10000 --episodes 50
     .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --mass-scaled --validate \\
         --seed 1000 --episodes 50   # the comparison's seeds, for reporting only
+    .venv/bin/python docs/experiments/2026-12-21_balance_estimator_probes.py --mass-scaled --validate \\
+        --seed 1000 --episodes 50 --law runs/Balance-v1_ars_filter_1/best/model.zip   # and _2
 
 Each probe runs `Balance-v1_ars_filter_0`'s law, unchanged, over the 15 conditions of
 `training.compare` on training seeds (`training.robust_search.outcomes`, the search's
@@ -248,16 +251,16 @@ def report(label: str, recovered: np.ndarray, fell: np.ndarray, t0: float, digit
     return row
 
 
-def law(estimator: Any) -> compare.Trained:
-    """The shipped law: as shipped, behind `estimator` instead of its filter, or (a
+def law(estimator: Any, path: Path) -> compare.Trained:
+    """The law at `path`: as shipped, behind `estimator` instead of its filter, or (a
     `compare.Trained` subclass) with that policy's change."""
     if isinstance(estimator, type):
-        return estimator(LAW)
-    return Estimated(LAW, estimator) if estimator else compare.Trained(LAW)
+        return estimator(path)
+    return Estimated(path, estimator) if estimator else compare.Trained(path)
 
 
-def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
-    policy = law(estimator)
+def probe(estimator: Any, label: str, episodes: int, seed: int, path: Path = LAW) -> dict[str, Any]:
+    policy = law(estimator, path)
     env = robust_search.conditions_env(policy, 1, episodes)
     env.episode_seed = seed
     t0 = time.time()
@@ -265,8 +268,8 @@ def probe(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any
     return report(label, (out == 1).mean(1), (out == -1).mean(1), t0, digits=3)
 
 
-def validate(estimator: Any, label: str, episodes: int, seed: int) -> dict[str, Any]:
-    policy = law(estimator)
+def validate(estimator: Any, label: str, episodes: int, seed: int, path: Path = LAW) -> dict[str, Any]:
+    policy = law(estimator, path)
     t0 = time.time()
     conditions = compare.task_conditions("balance", False)
     rows = [compare.evaluate(policy, "balance", c, episodes, seed) for c in conditions]
@@ -283,6 +286,7 @@ def main() -> None:
     ap.add_argument("--validate", action="store_true", help="the best alpha-beta filters on validation seeds")
     ap.add_argument("--low-pass", action="store_true", help="only longer first-order filters")
     ap.add_argument("--mass-scaled", action="store_true", help="the law's torque x a mass-factor estimate")
+    ap.add_argument("--law", type=Path, default=LAW, help="with --mass-scaled: a run's best/model.zip")
     args = ap.parse_args()
     torch.set_num_threads(2)
 
@@ -294,8 +298,8 @@ def main() -> None:
 
     if args.mass_scaled:
         run = validate if args.validate else probe
-        run(None, "shipped: 10 ms low-pass", args.episodes, args.seed)
-        run(MassScaled, "shipped, torque x mass-factor estimate", args.episodes, args.seed)
+        run(None, "shipped: 10 ms low-pass", args.episodes, args.seed, args.law)
+        run(MassScaled, "shipped, torque x mass-factor estimate", args.episodes, args.seed, args.law)
         return
     if args.validate:
         validate(None, "shipped: 10 ms low-pass", args.episodes, args.seed)
