@@ -31,7 +31,8 @@ build: venv ## build the Rust extension (release) into the venv
 	$(VENV)/bin/maturin develop --release --quiet
 
 # The tests' build of the extension: the same code with Cargo.toml's ci profile (no fat
-# LTO), which also reuses the dependencies `make test-rust` compiled with that profile.
+# LTO; after `make test-rust`'s build, which it partly reuses, 131 s against 171 s for
+# release on the twelfth session's VM).
 build-ci: venv
 	$(VENV)/bin/maturin develop --profile ci --quiet
 
