@@ -344,6 +344,13 @@ def _rewrite_terminal_observations(infos: list[dict[str, Any]], dones: np.ndarra
 _UNFILTERED = ("contact", "target", "q1d", "time", "next_target")
 
 
+def agent_period(venv: Any) -> float:
+    """The time between two of the agent's actions in `venv` (a `HopperVecEnv` or a
+    wrapper of one) [s]: the control period, times the hold of a wrapper that repeats
+    each action (``hold``)."""
+    return getattr(venv, "hold", 1) / float(venv.get_attr("config")[0]["control_rate"])
+
+
 class ObservationFilterVecEnv(VecEnvWrapper):
     """A first-order low-pass filter on the measured components of the observation:
     ``y ← y + α (o − y)`` each agent step, ``α = 1 − exp(−h / time_constant)`` with ``h``
@@ -361,8 +368,7 @@ class ObservationFilterVecEnv(VecEnvWrapper):
         if not (np.isfinite(time_constant) and time_constant > 0):
             raise ValueError(f"time_constant must be positive and finite, got {time_constant}")
         self.time_constant = float(time_constant)
-        period = getattr(venv, "hold", 1) / float(venv.get_attr("config")[0]["control_rate"])
-        self.alpha = float(-np.expm1(-period / self.time_constant))
+        self.alpha = float(-np.expm1(-agent_period(venv) / self.time_constant))
         d = venv.observation_space.shape[0]
         names = OBS_NAMES[:d] + [""] * max(0, d - len(OBS_NAMES))
         self.filtered = np.array([name not in _UNFILTERED for name in names])
@@ -430,7 +436,7 @@ class ErrorIntegralVecEnv(VecEnvWrapper):
             raise ValueError(f"window must be positive (inf: integrate everywhere), got {window}")
         self.bound = float(bound)
         self.window = float(window)
-        self.period = getattr(venv, "hold", 1) / float(venv.get_attr("config")[0]["control_rate"])
+        self.period = agent_period(venv)
         lim = np.full(len(_INTEGRATED), self.bound, np.float32)
         space = spaces.Box(
             np.concatenate([venv.observation_space.low, -lim]),

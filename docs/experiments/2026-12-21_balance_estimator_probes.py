@@ -62,7 +62,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import hopper_env
-from hopper_env.sb3 import OBS_INDEX, OBS_NAMES, ObservationFilterVecEnv
+from hopper_env.sb3 import OBS_INDEX, OBS_NAMES, ObservationFilterVecEnv, agent_period
 from training import compare, robust_search
 
 LAW = Path("training/models/Balance-v1_ars_filter_0/best/model.zip")
@@ -72,14 +72,10 @@ PREDICTED_BY |= {"q1_error": "q1dot", "q2_error": "q2dot"}
 RATES = ("xdot", "ydot", "q1dot", "q2dot", "Xdot", "L")
 
 
-def period_of(venv: Any) -> float:
-    return getattr(venv, "hold", 1) / float(venv.get_attr("config")[0]["control_rate"])
-
-
 class AlphaBetaVecEnv(ObservationFilterVecEnv):
     def __init__(self, venv: Any, tp: float, tr: float) -> None:
         super().__init__(venv, time_constant=tp)
-        h = period_of(venv)
+        h = agent_period(venv)
         names = OBS_NAMES[: len(self.filtered)]
         self.h = h
         self.alpha = np.where([n in RATES for n in names], -np.expm1(-h / tr), -np.expm1(-h / tp)).astype(
@@ -102,7 +98,7 @@ class ObserverVecEnv(VecEnvWrapper):
     def __init__(self, venv: Any, k: dict[str, float]) -> None:
         super().__init__(venv)
         cfg = venv.get_attr("config")[0]
-        self.period = period_of(venv)
+        self.period = agent_period(venv)
         self.limit = cfg["torque_limit"]
         self.sim = hopper_env.Simulator(self.num_envs, num_threads=1)
         self.substeps = round(self.period / self.sim.dt)
@@ -180,7 +176,7 @@ class MassScaledVecEnv(VecEnvWrapper):
         super().__init__(venv)
         p = hopper_env.Params()
         self.c2, self.c3, self.c5, self.g = p.m2 * p.lc2**2 + p.i2, p.m2 * p.l1 * p.lc2, p.m2 * p.lc2, p.g
-        self.h, self.prior, self.limit = period_of(venv), prior, limit
+        self.h, self.prior, self.limit = agent_period(venv), prior, limit
         self.torque_limit = float(venv.get_attr("config")[0]["torque_limit"])
         n = self.num_envs
         self.suy, self.suu, self.tau = np.zeros(n), np.zeros(n), np.zeros((n, 2))
