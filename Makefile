@@ -84,6 +84,14 @@ train-balance-robust-filter: build ## Balance-v1 experiment: the ARS agent behin
 		--seed $(SEED) --obs-filter 0.01 --integral-window 0.2 --updates 20
 	$(PY) -m training.select_checkpoint runs/Balance-v1_ars_filter_$(SEED)
 
+# ... and the same search with the law's torque scaled by a running estimate of the mass
+# factor (hopper_env.sb3.MassAdaptVecEnv: the robust controller's estimate, identified
+# from the measured motion and the torques applied as the law balances).
+train-balance-robust-mass: build ## Balance-v1 experiment: as train-balance-robust-filter, with the torque scaled by a running mass-factor estimate (about 20 min)
+	$(PY) -m training.robust_search training/models/Balance-v1_ars_blend_0 --run-name Balance-v1_ars_mass_$(SEED) \
+		--seed $(SEED) --obs-filter 0.01 --integral-window 0.2 --mass-adapt --updates 20
+	$(PY) -m training.select_checkpoint runs/Balance-v1_ars_mass_$(SEED)
+
 train-balance-dagger: build ## train the shipped DAgger-warm-started Balance agent (about 6 min)
 	$(PY) -m training.train --algo ppo --env hopper_env/Balance-v0 --dagger 6 --total-timesteps 1000000 \
 		--eval-freq 250000 $(EVAL) $(DAGGER_HP)
@@ -193,4 +201,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build build-ci compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build build-ci compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-balance-robust-mass train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

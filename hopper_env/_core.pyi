@@ -14,6 +14,7 @@ __all__ = [
     "STATE_BOUNDS",
     "STATE_NAMES",
     "AnalyticController",
+    "MassEstimates",
     "Params",
     "Simulator",
     "TaskBatch",
@@ -292,6 +293,40 @@ def set_lane_width(width: int) -> None:
 
 def balanced_q1(q2: float, params: Params | None = None) -> float:
     """The `q1` [rad] that balances knee angle `q2` [rad] (X = 0, eq 8), with the CoM above the foot."""
+
+@final
+class MassEstimates:
+    """Online estimates of how much heavier each robot is than the model `params`, from its
+    observed motion and the knee torques applied (the knee row of the equations of
+    motion, an instrumental-variable least-squares fit; docs/model.md §5.6)."""
+
+    def __new__(
+        cls, num_systems: int, params: Params | None = None, prior: float = 0.01, limit: float = 2.0
+    ) -> Self:
+        """`num_systems` estimates on the model `params` (default: the paper's), each 1
+        until data outweighs `prior` [(N m s)²]; estimates stay within `[1/limit, limit]`.
+        ValueError for a `prior` that is not positive or a `limit` below 1."""
+    def __len__(self) -> int:
+        """Number of systems N."""
+    def factors(self) -> npt.NDArray[np.float64]:
+        """The current estimate of each system's mass factor (true / model), shape (N,)."""
+    def update(
+        self,
+        states: npt.NDArray[np.float64],
+        tau: npt.NDArray[np.float64],
+        z: npt.NDArray[np.float64],
+        period: float,
+    ) -> None:
+        """Adds the control period that ends at observation `states` (float64 (N, 8) or
+        (N, 9), the observation's first columns): torque `tau` [N m] (as applied, after the
+        limit) was held over it for `period` [s], and `z` [N m] is the instrument, a torque
+        computed from an earlier observation than the period's start (the torque of the
+        period before, while balancing). The first period after a restart only records its
+        observation. ValueError (nothing changed) for a wrong shape, a non-finite value or a
+        period that is not positive."""
+    def restart(self, states: npt.NDArray[np.float64], mask: npt.NDArray[np.bool_] | None = None) -> None:
+        """Starts the estimates of the systems where `mask` (bool (N,); default: all) is True
+        again (estimate 1) from observation `states`: a new episode's first."""
 
 @final
 class AnalyticController:

@@ -1,7 +1,7 @@
 """A stable-baselines3 `VecEnv` over the Rust batch, so SB3 trains on it directly, the
 residual wrapper that adds an agent's action to the analytic controller's, and the
-observation wrappers of the learned balancers (error integrals, a low-pass filter, a
-choice of columns)."""
+wrappers of the learned balancers (a mass-adaptive torque scale; error integrals, a
+low-pass filter, a choice of columns in the observation)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvWrapper
 
-from hopper_env._core import TaskBatch
+from hopper_env._core import MassEstimates, TaskBatch
 from hopper_env.envs.core import (
     I64_MAX,
     OBS_INDEX,
@@ -35,7 +35,7 @@ from hopper_env.envs.core import (
     observation_space,
 )
 from hopper_env.envs.render import Renderer
-from hopper_env.policy import AnalyticPolicy
+from hopper_env.policy import AnalyticPolicy, _task_config
 
 # Env id -> (core task, env version).
 _TASKS = {
@@ -510,17 +510,82 @@ class ObservationSelectVecEnv(VecEnvWrapper):
         return np.asarray(obs, np.float32)[:, self.columns], rewards, dones, infos
 
 
-def observation_pipeline(
+# The joint state `(x, y, q1, q2, ẋ, ẏ, q̇1, q̇2)` an observation starts with, as measured.
+_JOINT_STATE = slice(0, OBS_INDEX["q2dot"] + 1)
+
+
+class MassAdaptVecEnv(VecEnvWrapper):
+    """Scales the agent's torque by a running estimate `f` of how much heavier the robot
+    is than its model: the action applied is ``clip(f a, −1, 1)``.
+
+    The robust controller's balancing (`AnalyticController(robust=True)`) does this to
+    eq (13): scaling every mass by `f` scales the equations of motion by `f`, so a law
+    tuned on the model behaves on the heavier robot as on the model, up to the torque
+    limit. `f` is `MassEstimates`' (the knee row of the equations of motion on the env's
+    nominal parameters, fitted to the measured joint state and the torques applied, with
+    the torque of the period before as the instrument against sensor noise; `prior` and
+    `limit` are its settings); it starts at 1 in each episode. It reads the observation's
+    joint state as measured, so it wraps the env itself, inside any observation wrapper
+    (`agent_pipeline` puts it there).
+    """
+
+    def __init__(self, venv: Any, prior: float = 0.01, limit: float = 2.0) -> None:
+        super().__init__(venv)
+        _, _, cfg, params = _task_config(venv)
+        self.period = agent_period(venv)
+        self.torque_limit = float(cfg["torque_limit"])
+        self.estimates = MassEstimates(self.num_envs, params, prior, limit)
+        # The torques applied over the last two agent periods [N m], the latest first.
+        self.tau = np.zeros((self.num_envs, 2))
+
+    def _joint_state(self, obs: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.asarray(obs)[:, _JOINT_STATE], np.float64)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self.estimates.restart(self._joint_state(obs))
+        self.tau[:] = 0.0
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        a = np.asarray(actions, np.float64).reshape(self.num_envs, -1)
+        scaled = np.clip(a * self.estimates.factors()[:, None], -1.0, 1.0).astype(np.float32)
+        # The torque as the env applies it: the float32 action times the limit.
+        self.tau = np.stack([scaled[:, 0].astype(np.float64) * self.torque_limit, self.tau[:, 0]], axis=1)
+        self.venv.step_async(scaled)
+
+    def step_wait(self):  # type: ignore[override]
+        obs, rewards, dones, infos = self.venv.step_wait()
+        # The period that just ended ends at the final observation of an env that ended.
+        ended = np.array(obs, np.float64)
+        for i in np.flatnonzero(dones):
+            ended[i] = infos[i]["terminal_observation"]
+        self.estimates.update(
+            self._joint_state(ended), self.tau[:, 0].copy(), self.tau[:, 1].copy(), self.period
+        )
+        if dones.any():
+            # An ended env's obs is its next episode's first: its estimate starts again there.
+            self.estimates.restart(self._joint_state(obs), np.asarray(dones, bool))
+            self.tau[dones] = 0.0
+        return obs, rewards, dones, infos
+
+
+def agent_pipeline(
     venv: Any,
     obs_filter: dict[str, float] | None = None,
     error_integral: dict[str, float] | None = None,
     observe: Sequence[str] | None = None,
+    mass_adapt: dict[str, float] | None = None,
 ) -> Any:
-    """`venv` behind a learned balancer's observation wrappers, in the one order training
-    and evaluation both use: the low-pass filter (`ObservationFilterVecEnv`), the error
+    """`venv` behind a learned balancer's wrappers, in the one order training and
+    evaluation both use: the mass-adaptive torque scale (`MassAdaptVecEnv`, on the
+    measured observation), the low-pass filter (`ObservationFilterVecEnv`), the error
     integrals (`ErrorIntegralVecEnv`), the choice of columns (`ObservationSelectVecEnv`);
-    each only where its settings are given (the run's `obs_filter`, `error_integral` and
-    `observe` hyperparameters)."""
+    each only where its settings are given (the run's `mass_adapt`, `obs_filter`,
+    `error_integral` and `observe` hyperparameters; ``{}`` for `mass_adapt` is its
+    defaults)."""
+    if mass_adapt is not None:
+        venv = MassAdaptVecEnv(venv, **mass_adapt)
     if obs_filter:
         venv = ObservationFilterVecEnv(venv, **obs_filter)
     if error_integral:

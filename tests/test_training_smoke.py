@@ -138,8 +138,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             ["--algo", "ppo", "--env", "hopper_env/Balance-v1", "--run-dir", str(out), *TINY, *ppo]
         ),
         # The robust Balance recipe's wrappers: the policy observes its errors' integrals
-        # (and, an experiment, its measurements low-pass filtered), trained under a
-        # mass-factor range.
+        # and its measurements low-pass filtered, its torque scaled by a mass estimate,
+        # trained under a mass-factor range.
         "integral": train.main(
             [
                 "--algo",
@@ -152,6 +152,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 "error_integral={bound: 0.5, window: 0.2}",
                 "--hp",
                 "obs_filter={time_constant: 0.02}",
+                "--hp",
+                "mass_adapt={prior: 0.02}",
                 "--hp",
                 "env_kwargs={control_rate: 100, mass_factor: [0.8, 1.2]}",
                 "--run-dir",
@@ -243,6 +245,7 @@ def test_residual_options_without_a_residual_are_refused(flag: list[str], tmp_pa
     [
         (["--residual", "0.1", "--hp", "error_integral={bound: 1.0}"], "cannot be combined with --residual"),
         (["--residual", "0.1", "--hp", "obs_filter={time_constant: 1}"], "cannot be combined with"),
+        (["--residual", "0.1", "--hp", "mass_adapt={}"], "mass_adapt is for a policy acting alone"),
         (["--hp", "freeze_normalization=true"], "use it with --resume"),
     ],
 )
@@ -366,7 +369,7 @@ def test_compare_runs_on_two_short_episodes(runs: dict[str, Path], tmp_path: Pat
     # The integral agent sees the 16 + 2 columns it was trained on.
     integral = compare.Trained(runs["integral"] / "final_model.zip")
     assert integral.error_integral == {"bound": 0.5, "window": 0.2}
-    assert integral.obs_filter == {"time_constant": 0.02}
+    assert integral.obs_filter == {"time_constant": 0.02} and integral.mass_adapt == {"prior": 0.02}
     assert integral.model.observation_space.shape == (18,)
     assert "| Balance-v1_ppo_integral_0 |" in report
     # Each task's sweep means, one row per policy (the quick run has one sweep point).
@@ -554,23 +557,27 @@ def test_observe_trains_and_compares_on_the_named_columns(tmp_path: Path) -> Non
 def test_robust_search_behind_a_filter_and_window_saves_that_pipeline(
     runs: dict[str, Path], tmp_path: Path
 ) -> None:
-    """--obs-filter and --integral-window search the law behind a changed pipeline: the
-    run's config carries it, and compare.Trained rebuilds it for every checkpoint; bad
-    values are refused before anything is written."""
-    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv, ObservationFilterVecEnv
+    """--obs-filter, --integral-window and --mass-adapt search the law behind a changed
+    pipeline: the run's config carries it, and compare.Trained rebuilds it for every
+    checkpoint, the torque scale on the env itself; bad values are refused before
+    anything is written."""
+    from hopper_env.sb3 import ErrorIntegralVecEnv, HopperVecEnv, MassAdaptVecEnv, ObservationFilterVecEnv
     from training import compare, robust_search
 
     tiny = ["--updates", "1", "--episodes", "1", "--n-delta", "1", "--n-top", "1", "--checkpoint-every", "1"]
-    pipe = ["--obs-filter", "0.01", "--integral-window", "0.2"]
+    pipe = ["--obs-filter", "0.01", "--integral-window", "0.2", "--mass-adapt"]
     base = [str(runs["integral"]), "--run-dir", str(tmp_path)]
     searched = robust_search.main([*base, "--run-name", "filtered", *tiny, *pipe])
     hp = yaml.safe_load((searched / "config.yaml").read_text())["hyperparams"]
     assert hp["obs_filter"] == {"time_constant": 0.01} and hp["error_integral"]["window"] == 0.2
+    assert hp["mass_adapt"] == {}
     (checkpoint,) = (searched / "checkpoints").glob("model_*_steps.zip")
-    venv = compare.Trained(checkpoint).bind(HopperVecEnv("hopper_env/Balance-v1", 2))
+    raw = HopperVecEnv("hopper_env/Balance-v1", 2)
+    venv = compare.Trained(checkpoint).bind(raw)
     integral = venv.venv
     assert isinstance(integral, ErrorIntegralVecEnv) and integral.window == 0.2
     assert isinstance(integral.venv, ObservationFilterVecEnv) and integral.venv.time_constant == 0.01
+    assert isinstance(integral.venv.venv, MassAdaptVecEnv) and integral.venv.venv.venv is raw
     for flag, value in (("--obs-filter", "0"), ("--integral-window", "-1")):
         with pytest.raises(SystemExit, match=flag):
             robust_search.main([*base, "--run-name", "bad", *tiny, flag, value])

@@ -131,6 +131,7 @@ class Trained(Policy):
         self.error_integral: dict[str, float] | None = cfg["hyperparams"].get("error_integral")
         self.obs_filter: dict[str, float] | None = cfg["hyperparams"].get("obs_filter")
         self.observe: list[str] | None = cfg["hyperparams"].get("observe")
+        self.mass_adapt: dict[str, float] | None = cfg["hyperparams"].get("mass_adapt")
         self.task = "balance" if "Balance" in args["env"] else "hop"
         self.env_id = args["env"]
         # The shipped checkpoint is a run's best/model.zip (highest evaluation success,
@@ -148,13 +149,13 @@ class Trained(Policy):
         from stable_baselines3.common.vec_env import VecNormalize
 
         from hopper_env import AnalyticPolicy
-        from hopper_env.sb3 import observation_pipeline
+        from hopper_env.sb3 import agent_pipeline
 
         self.base = AnalyticPolicy(venv, robust=self.residual_robust) if self.residual > 0 else None
         self._held: np.ndarray | None = None
         self._age = np.zeros(venv.num_envs, int)
         self.norm_env = None
-        venv = observation_pipeline(venv, self.obs_filter, self.error_integral, self.observe)
+        venv = agent_pipeline(venv, self.obs_filter, self.error_integral, self.observe, self.mass_adapt)
         if self.norm.exists():
             # The run's statistics, frozen: the model sees normalised observations.
             self.norm_env = VecNormalize.load(str(self.norm), venv)

@@ -21,8 +21,9 @@ size. `--blend-analytic B` starts it from (1 − B) × the base law + B × a lin
 the analytic controller's torques (`fit_analytic`), which copes better with sensor
 noise. The observation pipeline is the base run's (its wrappers and frozen
 normalisation statistics, `compare.Trained.bind`), or that with a low-pass filter in
-front (`--obs-filter`) and the error integral's window changed (`--integral-window`),
-written into the run's config; every `--checkpoint-every`
+front (`--obs-filter`), the error integral's window changed (`--integral-window`) and
+the torque scaled by a running mass-factor estimate (`--mass-adapt`), written into the
+run's config; every `--checkpoint-every`
 updates the current law is saved as a PPO checkpoint of the base's form,
 `checkpoints/model_<env steps>_steps.zip`, for `training.select_checkpoint` to judge on
 validation seeds; `curve.json` has, per update, the candidates' mean outcome and the
@@ -329,6 +330,12 @@ def main(argv: list[str] | None = None) -> Path:
         help="integrate the errors only below this balance error (ErrorIntegralVecEnv's window; "
         "default: the base's)",
     )
+    ap.add_argument(
+        "--mass-adapt",
+        action="store_true",
+        help="search the law with its torque scaled by a running mass-factor estimate "
+        "(hopper_env.sb3.MassAdaptVecEnv; default: the base's pipeline)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
@@ -356,6 +363,8 @@ def main(argv: list[str] | None = None) -> Path:
         if not args.integral_window > 0:
             raise SystemExit(f"--integral-window must be positive, got {args.integral_window}")
         base.error_integral = {**base.error_integral, "window": args.integral_window}
+    if args.mass_adapt:
+        base.mass_adapt = {}
     run = args.run_dir / args.run_name
     (run / checkpoints.FOLDER).mkdir(parents=True, exist_ok=True)
     (run / "best").mkdir(exist_ok=True)
@@ -364,8 +373,13 @@ def main(argv: list[str] | None = None) -> Path:
     # plus this search's settings.
     cfg["robust_search"] = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
     # ... with the pipeline the search ran behind (compare.Trained reads these).
-    for key, value in (("obs_filter", base.obs_filter), ("error_integral", base.error_integral)):
-        if value:
+    pipeline = {
+        "obs_filter": base.obs_filter,
+        "error_integral": base.error_integral,
+        "mass_adapt": base.mass_adapt,
+    }
+    for key, value in pipeline.items():
+        if value is not None:
             cfg["hyperparams"][key] = value
     (run / "config.yaml").write_text(yaml.safe_dump(cfg))
     stats = base.norm

@@ -29,6 +29,13 @@ import yaml
 
 from training import checkpoints
 
+# The hyperparameters that set the agent's wrappers, in `hopper_env.sb3.agent_pipeline`'s
+# order: `obs_filter: {time_constant: T}` (measurements low-pass filtered),
+# `error_integral: {bound: B, window: W}` (the balance errors' integrals observed),
+# `observe: [names]` (only these columns), `mass_adapt: {prior: P}` (the torque scaled by
+# a mass estimate). compare.py rebuilds the same pipeline from the run's config.
+PIPELINE = ("obs_filter", "error_integral", "observe", "mass_adapt")
+
 
 @dataclass
 class Args:
@@ -308,6 +315,10 @@ def main(argv: list[str] | None = None) -> Path:
         # compare.py's residual reads the raw observation, and a held residual's integral
         # would step per hold: the two are not combined.
         raise SystemExit("error_integral is for a policy acting alone: it cannot be combined with --residual")
+    if args.residual > 0 and cfg.get("mass_adapt") is not None:
+        # The estimate needs the torque held over each of its periods; a residual's base
+        # action changes inside a hold, and the robust base scales its own torque already.
+        raise SystemExit("mass_adapt is for a policy acting alone: it cannot be combined with --residual")
     if cfg.get("freeze_normalization") and not args.resume:
         raise SystemExit("freeze_normalization keeps a resumed run's statistics: use it with --resume")
 
@@ -317,7 +328,7 @@ def main(argv: list[str] | None = None) -> Path:
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     import hopper_env  # noqa: F401
-    from hopper_env.sb3 import HopperVecEnv, ResidualVecEnv, observation_pipeline
+    from hopper_env.sb3 import HopperVecEnv, ResidualVecEnv, agent_pipeline
 
     torch.set_num_threads(args.threads)
     name = args.run_name or (
@@ -362,11 +373,7 @@ def main(argv: list[str] | None = None) -> Path:
             venv = ResidualVecEnv(
                 venv, scale=args.residual, robust=robust, gate=args.residual_gate, hold=args.residual_hold
             )
-        # `obs_filter: {time_constant: T}` (measurements low-pass filtered), `error_integral:
-        # {bound: B, window: W}` (the balance errors' integrals observed), `observe: [names]`
-        # (only these columns): the agent's observation, as compare.py rebuilds it.
-        wrappers = ("obs_filter", "error_integral", "observe")
-        venv = observation_pipeline(venv, *(cfg.get(k) for k in wrappers))
+        venv = agent_pipeline(venv, **{k: cfg.get(k) for k in PIPELINE})
         return VecMonitor(venv)
 
     # What a resumed run continues: its model and normalisation statistics.
@@ -403,9 +410,7 @@ def main(argv: list[str] | None = None) -> Path:
             "env_kwargs",
             "eval_env_kwargs",
             "dagger",
-            "error_integral",
-            "obs_filter",
-            "observe",
+            *PIPELINE,
             "freeze_normalization",
             "imitation",
         )

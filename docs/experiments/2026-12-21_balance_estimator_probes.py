@@ -37,8 +37,10 @@ whether the noise cells want more filtering than the law's lag allows.
 estimate of the robot's mass factor, as the analytic controller's ``robust=True``
 balance does (`hopper_core::controller::adapt`: the knee row of the equations of
 motion, integrated over each period, against the applied torque, with the torque of
-the period before as the instrument). It is a NumPy port for this probe only; a kept
-version would call the Rust estimate through the bindings.
+the period before as the instrument). The probe first ran a NumPy port of that
+estimate; it now runs the kept version, `hopper_env.sb3.MassAdaptVecEnv` (the Rust
+estimate through the bindings), which reproduces the port's rows exactly, and
+`make train-balance-robust-mass` searches the law behind it.
 ``--validate`` judges the alpha-beta filters that did best there against the shipped
 one as `training.select_checkpoint` judges checkpoints: `training.compare.evaluate` on
 validation seeds (10000…, disjoint from training and comparison seeds).
@@ -62,7 +64,7 @@ import torch
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 import hopper_env
-from hopper_env.sb3 import OBS_INDEX, OBS_NAMES, ObservationFilterVecEnv, agent_period
+from hopper_env.sb3 import OBS_INDEX, OBS_NAMES, MassAdaptVecEnv, ObservationFilterVecEnv, agent_period
 from training import compare, robust_search
 
 LAW = Path("training/models/Balance-v1_ars_filter_0/best/model.zip")
@@ -167,69 +169,16 @@ class Estimated(compare.Trained):
         return super().bind(self.estimator(venv))
 
 
-class MassScaledVecEnv(VecEnvWrapper):
-    """Scales each action by the running mass-factor estimate of `adapt.rs` (its
-    `MassEstimate` and `AdaptiveBalance::act`, ported), identified from the raw
-    observation and the applied torques."""
-
-    def __init__(self, venv: Any, prior: float = 0.01, limit: float = 2.0) -> None:
-        super().__init__(venv)
-        p = hopper_env.Params()
-        self.c2, self.c3, self.c5, self.g = p.m2 * p.lc2**2 + p.i2, p.m2 * p.l1 * p.lc2, p.m2 * p.lc2, p.g
-        self.h, self.prior, self.limit = agent_period(venv), prior, limit
-        self.torque_limit = float(venv.get_attr("config")[0]["torque_limit"])
-        n = self.num_envs
-        self.suy, self.suu, self.tau = np.zeros(n), np.zeros(n), np.zeros((n, 2))
-        self.last = (np.zeros(n), np.zeros(n))
-
-    def knee_terms(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        o = np.asarray(obs, np.float64)
-        q1, q2, vx, vy, w1, w2 = (o[:, OBS_INDEX[k]] for k in ("q1", "q2", "xdot", "ydot", "q1dot", "q2dot"))
-        s12, k12, s2, k2 = np.sin(q1 + q2), np.cos(q1 + q2), np.sin(q2), np.cos(q2)
-        p2 = self.c5 * (k12 * vy - s12 * vx) + (self.c2 + self.c3 * k2) * w1 + self.c2 * w2
-        w = (
-            self.c5 * (w1 + w2) * (vx * k12 + vy * s12)
-            + self.c3 * s2 * w1 * (w1 + w2)
-            + self.c5 * self.g * k12
-        )
-        return p2, w
-
-    def factor(self) -> np.ndarray:
-        return np.clip((self.prior + self.suu) / (self.prior + self.suy), 1 / self.limit, self.limit)
-
-    def reset(self) -> np.ndarray:
-        obs = self.venv.reset()
-        self.suy[:], self.suu[:], self.tau[:] = 0.0, 0.0, 0.0
-        self.last = self.knee_terms(obs)
-        return obs
-
-    def step_async(self, actions: np.ndarray) -> None:
-        a = np.clip(np.asarray(actions, np.float64)[:, 0] * self.factor(), -1.0, 1.0)
-        self.tau = np.stack([a * self.torque_limit, self.tau[:, 0]], 1)
-        self.venv.step_async(a[:, None].astype(np.float32))
-
-    def step_wait(self):  # type: ignore[override]
-        obs, rewards, dones, infos = self.venv.step_wait()
-        ended = np.asarray(obs, np.float64).copy()
-        for i in np.flatnonzero(dones):
-            ended[i] = infos[i]["terminal_observation"]
-        p2, w = self.knee_terms(ended)
-        y = p2 - self.last[0] + 0.5 * (self.last[1] + w) * self.h
-        u, z = self.tau[:, 0] * self.h, self.tau[:, 1] * self.h
-        ok = np.isfinite(y) & np.isfinite(u) & np.isfinite(z)
-        self.suy += np.where(ok, z * y, 0.0)
-        self.suu += np.where(ok, z * u, 0.0)
-        # An ended env's obs is its next episode's first: its estimate starts again.
-        self.suy[dones], self.suu[dones], self.tau[dones] = 0.0, 0.0, 0.0
-        self.last = self.knee_terms(obs)
-        return obs, rewards, dones, infos
-
-
 class MassScaled(compare.Trained):
-    """The shipped law with its pipeline, its torque scaled by `MassScaledVecEnv`."""
+    """The shipped law with its pipeline, its torque scaled by `MassAdaptVecEnv`."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        if self.mass_adapt is not None:
+            raise SystemExit(f"{path}: its pipeline scales the torque already (mass_adapt)")
 
     def bind(self, venv: Any) -> Any:
-        return super().bind(MassScaledVecEnv(venv))
+        return super().bind(MassAdaptVecEnv(venv))
 
 
 def report(label: str, recovered: np.ndarray, fell: np.ndarray, t0: float, digits: int) -> dict[str, Any]:

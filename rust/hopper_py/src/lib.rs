@@ -3,6 +3,7 @@
 //! A thin layer: it converts and validates arrays once, releases the GIL around
 //! the stepping and planning loops and calls into the core. No physics here.
 
+mod adapt;
 mod balance;
 mod common;
 mod controller;
@@ -38,6 +39,7 @@ fn set_lane_width(width: common::Int) -> PyResult<()> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<params::PyParams>()?;
     m.add_class::<simulator::Simulator>()?;
+    m.add_class::<adapt::PyMassEstimates>()?;
     m.add_function(wrap_pyfunction!(simulator::_simulator_from_snapshot, m)?)?;
     controller::register(m)?;
     task::register(m)?;

@@ -59,6 +59,13 @@ impl MassEstimate {
         (1.0 / inv).clamp(1.0 / limit, limit)
     }
 
+    /// Forgets the data (the estimate is 1 again) and records `obs` as the first
+    /// observation of what comes next: a new episode's start.
+    pub fn restart(&mut self, m: &Model, obs: &State) {
+        let fresh = MassEstimate { limit: self.limit, ..MassEstimate::new(self.prior) };
+        *self = MassEstimate { last: Some(knee_terms(m, obs)), ..fresh };
+    }
+
     /// Adds the period that ends at observation `obs`, over which torque `tau` was held
     /// for `period` seconds (the torque actually applied, after the limit), with the
     /// instrument `z` [N m] (see the module docs; `z = tau` is plain least squares, for
@@ -244,6 +251,21 @@ mod tests {
                 est.update(&nominal, sys.state(), tau, tau, period);
             }
             assert!((est.factor() - f).abs() < 0.01 * f, "f = {f}: estimated {}", est.factor());
+            // A restart forgets the data but keeps the settings, and its observation is
+            // the next period's start: the same history identifies the same factor.
+            let limit = est.limit;
+            est.restart(&nominal, sys.state());
+            assert_eq!((est.factor(), est.limit, est.prior), (1.0, limit, 0.01));
+            for k in 0..100 {
+                let tau = 30.0 * (k as Real * 0.2).sin();
+                sys.advance(&sim, tau, substeps);
+                est.update(&nominal, sys.state(), tau, tau, period);
+            }
+            assert!(
+                (est.factor() - f).abs() < 0.01 * f,
+                "after restart, f = {f}: estimated {}",
+                est.factor()
+            );
         }
     }
 }

@@ -1,0 +1,146 @@
+//! The robust controller's mass-factor estimate (`controller::adapt::MassEstimate`),
+//! one per system, for wrappers that scale another policy's torques by it.
+
+use hopper_core::controller::adapt::MassEstimate;
+use hopper_core::state::DIM;
+use hopper_core::{Model, Params, Real, State};
+use numpy::{PyArray1, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::common::{bool_array, f64_array, to_py_err, Int, MAX_BATCH};
+use crate::params::PyParams;
+
+/// The joint-state columns an observation starts with (`x` … `q̇2`; `u` is not observed
+/// and the estimate does not use it).
+const OBSERVED: usize = DIM - 1;
+
+/// Online estimates of how much heavier each robot is than the model `params`, from its
+/// observed motion and the knee torques applied (the knee row of the equations of
+/// motion, an instrumental-variable least-squares fit; docs/model.md §5.6).
+#[pyclass(name = "MassEstimates", module = "hopper_env._core")]
+pub struct PyMassEstimates {
+    model: Model,
+    estimates: Vec<MassEstimate>,
+}
+
+/// `obj` as one state per system: float64 of shape `(n, 8)` or `(n, 9)`, finite.
+fn states(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<State>> {
+    let a = f64_array(obj, "states")?;
+    let shape = a.shape().to_vec();
+    if !(shape.len() == 2 && shape[0] == n && (shape[1] == OBSERVED || shape[1] == DIM)) {
+        return Err(PyValueError::new_err(format!(
+            "states: expected shape ({n}, {OBSERVED}) or ({n}, {DIM}), got {shape:?}"
+        )));
+    }
+    let view = a.as_array();
+    let mut out = Vec::with_capacity(n);
+    for (row, r) in view.rows().into_iter().enumerate() {
+        if let Some(k) = r.iter().position(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "state of system {row} is not finite (component {k})"
+            )));
+        }
+        let mut s = State::zeros();
+        for (k, v) in r.iter().enumerate() {
+            s[k] = *v;
+        }
+        out.push(s);
+    }
+    Ok(out)
+}
+
+/// `obj` as one finite float64 per system.
+fn per_system(obj: &Bound<'_, PyAny>, n: usize, what: &str) -> PyResult<Vec<Real>> {
+    let a = f64_array(obj, what)?;
+    if a.shape() != [n] {
+        return Err(PyValueError::new_err(format!("{what}: expected shape ({n},), got {:?}", a.shape())));
+    }
+    let v: Vec<Real> = a.as_array().iter().copied().collect();
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{what} of system {i} is not finite: {}", v[i])));
+    }
+    Ok(v)
+}
+
+#[pymethods]
+impl PyMassEstimates {
+    /// `num_systems` estimates on the model `params` (default: the paper's), each 1
+    /// until data outweighs `prior` [(N m s)²]; estimates stay within `[1/limit, limit]`.
+    #[new]
+    #[pyo3(signature = (num_systems, params=None, prior=0.01, limit=2.0))]
+    fn new(num_systems: Int, params: Option<PyParams>, prior: Real, limit: Real) -> PyResult<Self> {
+        let n = num_systems.usize("num_systems", 1, MAX_BATCH)?;
+        let model = Model::new(params.map_or_else(Params::default, |p| p.inner)).map_err(to_py_err)?;
+        if !(prior.is_finite() && prior > 0.0) {
+            return Err(PyValueError::new_err(format!("prior must be positive and finite, got {prior}")));
+        }
+        if !(limit.is_finite() && limit >= 1.0) {
+            return Err(PyValueError::new_err(format!("limit must be finite and at least 1, got {limit}")));
+        }
+        let mut one = MassEstimate::new(prior);
+        one.limit = limit;
+        Ok(PyMassEstimates { model, estimates: vec![one; n] })
+    }
+
+    fn __len__(&self) -> usize {
+        self.estimates.len()
+    }
+
+    /// The current estimate of each system's mass factor (true / model).
+    fn factors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<Real>> {
+        PyArray1::from_iter(py, self.estimates.iter().map(MassEstimate::factor))
+    }
+
+    /// Adds the control period that ends at observation `states` (float64 `(n, 8)` or
+    /// `(n, 9)`, the observation's first columns): torque `tau` [N m] (as applied, after
+    /// the limit) was held over it for `period` [s], and `z` [N m] is the instrument, a
+    /// torque computed from an earlier observation than the period's start (the torque of
+    /// the period before, while balancing). The first period after a restart only
+    /// records its observation. ValueError (nothing changed) for a wrong shape, a
+    /// non-finite value or a period that is not positive.
+    fn update(
+        &mut self,
+        states: &Bound<'_, PyAny>,
+        tau: &Bound<'_, PyAny>,
+        z: &Bound<'_, PyAny>,
+        period: Real,
+    ) -> PyResult<()> {
+        let n = self.estimates.len();
+        let s = self::states(states, n)?;
+        let tau = per_system(tau, n, "tau")?;
+        let z = per_system(z, n, "z")?;
+        if !(period.is_finite() && period > 0.0) {
+            return Err(PyValueError::new_err(format!("period must be positive and finite, got {period}")));
+        }
+        for (i, e) in self.estimates.iter_mut().enumerate() {
+            e.update(&self.model, &s[i], tau[i], z[i], period);
+        }
+        Ok(())
+    }
+
+    /// Starts the estimates of the systems where `mask` (bool `(n,)`; default: all) is
+    /// True again (estimate 1) from observation `states`: a new episode's first.
+    #[pyo3(signature = (states, mask=None))]
+    fn restart(&mut self, states: &Bound<'_, PyAny>, mask: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let n = self.estimates.len();
+        let s = self::states(states, n)?;
+        let mask: Vec<bool> = match mask {
+            None => vec![true; n],
+            Some(m) => {
+                let m = bool_array(m, "mask")?;
+                if m.shape() != [n] {
+                    return Err(PyValueError::new_err(format!(
+                        "mask: expected shape ({n},), got {:?}",
+                        m.shape()
+                    )));
+                }
+                m.as_array().iter().copied().collect()
+            }
+        };
+        for ((e, s), _) in self.estimates.iter_mut().zip(&s).zip(&mask).filter(|(_, &m)| m) {
+            e.restart(&self.model, s);
+        }
+        Ok(())
+    }
+}
