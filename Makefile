@@ -87,7 +87,7 @@ train-balance-robust-filter: build ## Balance-v1 experiment: the ARS agent behin
 # ... and the same search with the law's torque scaled by a running estimate of the mass
 # factor (hopper_env.sb3.MassAdaptVecEnv: the robust controller's estimate, identified
 # from the measured motion and the torques applied as the law balances).
-train-balance-robust-mass: build ## Balance-v1 experiment: as train-balance-robust-filter, with the torque scaled by a running mass-factor estimate (about 20 min)
+train-balance-robust-mass: build ## train the shipped robust Balance agent, SEED=0|1|2: as train-balance-robust-filter, with the torque scaled by a running mass-factor estimate (about 7 min)
 	$(PY) -m training.robust_search training/models/Balance-v1_ars_blend_0 --run-name Balance-v1_ars_mass_$(SEED) \
 		--seed $(SEED) --obs-filter 0.01 --integral-window 0.2 --mass-adapt --updates 20
 	$(PY) -m training.select_checkpoint runs/Balance-v1_ars_mass_$(SEED)

@@ -548,11 +548,12 @@ class MassAdaptVecEnv(VecEnvWrapper):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        a = np.asarray(actions, np.float64).reshape(self.num_envs, -1)
-        scaled = np.clip(a * self.estimates.factors()[:, None], -1.0, 1.0).astype(np.float32)
-        # The torque as the env applies it: the float32 action times the limit.
-        self.tau = np.stack([scaled[:, 0].astype(np.float64) * self.torque_limit, self.tau[:, 0]], axis=1)
+        a = check_actions(actions, self.num_envs)
+        scaled = np.clip(a * self.estimates.factors(), -1.0, 1.0).astype(np.float32)[:, None]
         self.venv.step_async(scaled)
+        # The torque as the env applies it (the float32 action times the limit); kept only
+        # once the env has taken the action.
+        self.tau = np.stack([scaled[:, 0].astype(np.float64) * self.torque_limit, self.tau[:, 0]], axis=1)
 
     def step_wait(self):  # type: ignore[override]
         obs, rewards, dones, infos = self.venv.step_wait()

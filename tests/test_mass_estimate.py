@@ -154,3 +154,19 @@ def test_mass_adapt_scales_the_torque_by_the_estimate_per_episode() -> None:
     single.seed(7)
     _, alone, _ = _balance_with_analytic(single, 200)
     np.testing.assert_array_equal(alone[:, 0], applied[:, 0])
+
+
+def test_mass_adapt_refuses_bad_actions_and_changes_nothing() -> None:
+    """A wrong shape or a non-finite action is refused with the env's own message, before
+    the wrapper's torque history changes."""
+    venv = MassAdaptVecEnv(HopperVecEnv("hopper_env/Balance-v1", 2, mass_factor=1.2))
+    venv.reset()
+    venv.step(np.full((2, 1), 0.1, np.float32))
+    before = venv.tau.copy()
+    for bad, message in (
+        (np.zeros((3, 1)), r"expected shape \(2, 1\)"),
+        (np.array([[np.nan], [0.0]]), "not finite"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            venv.step_async(bad)
+        np.testing.assert_array_equal(venv.tau, before)
