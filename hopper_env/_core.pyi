@@ -305,7 +305,8 @@ class MassEstimates:
     ) -> Self:
         """`num_systems` estimates on the model `params` (default: the paper's), each 1
         until data outweighs `prior` [(N m s)²]; estimates stay within `[1/limit, limit]`.
-        ValueError for a `prior` that is not positive or a `limit` below 1."""
+        ValueError for a `prior` that is not positive or a `limit` below 1, MemoryError for
+        more estimates than the memory holds."""
     def __len__(self) -> int:
         """Number of systems N."""
     def factors(self) -> npt.NDArray[np.float64]:

@@ -109,6 +109,8 @@ def test_bad_input_is_refused_and_changes_nothing() -> None:
             MassEstimates(2, **kwargs)
     with pytest.raises(ValueError, match="num_systems"):
         MassEstimates(0)
+    with pytest.raises(MemoryError, match="mass estimates"):
+        MassEstimates(2**32)  # about 200 GB: refused, not an abort
 
 
 def _balance_with_analytic(venv: MassAdaptVecEnv, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -80,7 +80,9 @@ impl PyMassEstimates {
         }
         let mut one = MassEstimate::new(prior);
         one.limit = limit;
-        Ok(PyMassEstimates { model, estimates: vec![one; n] })
+        // Fallible: a batch too large for the memory is a MemoryError, not an abort.
+        let estimates = hopper_core::batch::try_filled(n, one, "mass estimates").map_err(to_py_err)?;
+        Ok(PyMassEstimates { model, estimates })
     }
 
     fn __len__(&self) -> usize {
