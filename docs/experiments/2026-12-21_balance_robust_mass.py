@@ -1,5 +1,6 @@
 """Measurements of `make train-balance-robust-mass` (issue 9, item 3): the three seeds'
-laws on the validation sweep, and the mass estimate's prior as a lever (output in
+laws on the validation sweep, and the mass estimate's prior and the filter's time
+constant as levers (output in
 2026-12-21_balance_robust_mass/results.json; the seeds' runs beside it: seed 0 is
 shipped as training/models/Balance-v1_ars_mass_0, seeds 1 and 2 are the folders here).
 
@@ -7,9 +8,9 @@ shipped as training/models/Balance-v1_ars_mass_0, seeds 1 and 2 are the folders 
 
 * ``validation``: each law over the 15 conditions of `training.compare` on validation
   seeds (10000…, 50 episodes per condition; `training.compare.evaluate`);
-* ``prior``: seed 0's law with the estimate's `prior` changed, on training seeds
-  (5000000…, 32 episodes per condition; `training.robust_search.outcomes`, the search's
-  own measure).
+* ``prior``, ``filter``: seed 0's law with the estimate's `prior`, or the observation
+  filter's time constant, changed, on training seeds (5000000…, 32 episodes per
+  condition; `training.robust_search.outcomes`, the search's own measure).
 
 The comparison's seeds (1000…) are for reporting only: `python -m training.compare
 --tasks balance --no-gif --models training/models/Balance-v1_ars_mass_0/best/model.zip
@@ -59,17 +60,20 @@ def main() -> None:
         recovered = np.array([np.mean(m["success"]) for m in rows])
         fell = np.array([np.mean(m["fell"]) for m in rows])
         validation.append(row(recovered, fell, t0, law=str(law)))
-    prior = []
-    for p in (0.001, 0.003, 0.01, 0.03, 0.1, 0.3):
+
+    def changed(key: str, **setting: float) -> dict[str, Any]:
         policy = compare.Trained(LAWS[0])
-        policy.mass_adapt = {"prior": p}
+        setattr(policy, key, setting)
         env = robust_search.conditions_env(policy, 1, 32)
         env.episode_seed = 5_000_000
         t0 = time.time()
         out = robust_search.outcomes(env, np.zeros((1, len(env.features)))).reshape(-1, 32)
-        prior.append(row((out == 1).mean(1), (out == -1).mean(1), t0, prior=p))
+        return row((out == 1).mean(1), (out == -1).mean(1), t0, **setting)
+
+    prior = [changed("mass_adapt", prior=p) for p in (0.001, 0.003, 0.01, 0.03, 0.1, 0.3)]
+    filters = [changed("obs_filter", time_constant=t) for t in (0.006, 0.008, 0.01, 0.012, 0.015, 0.02)]
     conds = ["nominal", *(f"{c.sweep}: {c.label}" for c in conditions[1:])]
-    result = {"conditions": conds, "validation": validation, "prior": prior}
+    result = {"conditions": conds, "validation": validation, "prior": prior, "filter": filters}
     (HERE / "results.json").write_text(json.dumps(result, indent=1) + "\n")
 
 
