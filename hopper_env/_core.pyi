@@ -20,6 +20,7 @@ __all__ = [
     "TaskBatch",
     "__version__",
     "_controller_from_snapshot",
+    "_mass_estimates_from_snapshot",
     "_params_from_dict",
     "_simulator_from_snapshot",
     "_task_batch_from_snapshot",
@@ -141,6 +142,9 @@ def _task_batch_from_snapshot(snapshot: bytes, num_threads: int) -> TaskBatch:
 
 def _controller_from_snapshot(snapshot: bytes, _unused: object = None) -> AnalyticController:
     """An AnalyticController from `get_snapshot()` bytes (what unpickling calls)."""
+
+def _mass_estimates_from_snapshot(snapshot: bytes) -> MassEstimates:
+    """MassEstimates from `get_snapshot()` bytes (what unpickling calls)."""
 
 def _params_from_dict(d: dict[str, float]) -> Params:
     """Rebuilds Params from a `to_dict()` dict (used by pickle); raises like the constructor."""
@@ -309,6 +313,13 @@ class MassEstimates:
         more estimates than the memory holds."""
     def __len__(self) -> int:
         """Number of systems N."""
+    def get_snapshot(self) -> bytes:
+        """Every estimate's exact state (its sums and last observation) and the model, as bytes
+        (`set_snapshot`; pickling and `copy.deepcopy` use it): a copy continues bit-identically."""
+    def set_snapshot(self, snapshot: bytes) -> None:
+        """Restores `get_snapshot()` bytes of as many estimates; all or nothing (ValueError
+        for bytes that are not such a snapshot or hold another number)."""
+    def __reduce__(self) -> tuple[Any, tuple[bytes]]: ...
     def factors(self) -> npt.NDArray[np.float64]:
         """The current estimate of each system's mass factor (true / model), shape (N,)."""
     def update(

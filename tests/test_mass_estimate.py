@@ -3,6 +3,9 @@ Python API, and `MassAdaptVecEnv`, which scales a policy's torque by it."""
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 
@@ -45,6 +48,35 @@ def test_identifies_the_mass_factor_of_each_robot() -> None:
     identified = est.factors()
     est.restart(sim.get_state()[:, :8], np.array([True, False, False]))
     assert est.factors()[0] == 1.0 and np.array_equal(est.factors()[1:], identified[1:])
+
+
+def test_snapshot_pickle_and_deepcopy_continue_bit_identically() -> None:
+    """A copy (pickle, deepcopy or set_snapshot) holds the sums and the last observation:
+    fed the same periods it gives the same estimates to the bit; bad bytes and a size
+    mismatch are refused and change nothing."""
+    sim = Simulator(2, heavier(1.2))
+    sim.set_state(np.tile(hopper_env.rest_state(0.0), (2, 1)))
+    est = MassEstimates(2, prior=0.02, limit=1.5)
+    est.restart(sim.get_state())
+    sine_history(sim, est, 30)
+    copies = [pickle.loads(pickle.dumps(est)), copy.deepcopy(est), MassEstimates(2)]
+    copies[2].set_snapshot(est.get_snapshot())
+    state = sim.get_state()
+    for c in [est, *copies]:
+        sim.set_state(state)
+        sine_history(sim, c, 30)
+    for c in copies:
+        np.testing.assert_array_equal(c.factors(), est.factors())
+    before = copies[2].factors()
+    for bad, message in (
+        (b"nonsense", "not a hopper_env snapshot"),
+        (MassEstimates(3).get_snapshot(), "holds 3 estimates, this batch has 2"),
+        (sim.get_snapshot(), "another kind"),
+        (est.get_snapshot()[:-3], "corrupt"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            copies[2].set_snapshot(bad)
+        np.testing.assert_array_equal(copies[2].factors(), before)
 
 
 def test_prior_and_limit() -> None:

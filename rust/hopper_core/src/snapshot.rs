@@ -23,6 +23,8 @@ pub enum Kind {
     Controller = 3,
     /// One environment of a task batch, with its last observation.
     TaskEnv = 4,
+    /// A batch of mass-factor estimates ([`MassEstimate`](crate::controller::adapt::MassEstimate)).
+    MassEstimates = 5,
 }
 
 /// `value` as a snapshot of `kind`.

@@ -2,11 +2,13 @@
 //! one per system, for wrappers that scale another policy's torques by it.
 
 use hopper_core::controller::adapt::MassEstimate;
+use hopper_core::snapshot::{self, Kind};
 use hopper_core::state::DIM;
-use hopper_core::{Model, Params, Real, State};
+use hopper_core::{Error, Model, Params, Real, State};
 use numpy::{PyArray1, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyTuple};
 
 use crate::common::{bool_array, f64_array, to_py_err, Int, MAX_BATCH};
 use crate::params::PyParams;
@@ -63,6 +65,34 @@ fn per_system(obj: &Bound<'_, PyAny>, n: usize, what: &str) -> PyResult<Vec<Real
     Ok(v)
 }
 
+/// A prior must be positive and finite, a limit finite and at least 1.
+fn settings_valid(prior: Real, limit: Real) -> bool {
+    prior.is_finite() && prior > 0.0 && limit.is_finite() && limit >= 1.0
+}
+
+impl PyMassEstimates {
+    /// Estimates from `get_snapshot()` bytes: the model's parameters are validated again
+    /// and an empty batch is refused.
+    fn from_snapshot(bytes: &[u8]) -> PyResult<Self> {
+        let (params, estimates): (Params, Vec<MassEstimate>) =
+            snapshot::decode(Kind::MassEstimates, bytes).map_err(to_py_err)?;
+        let bad = |reason: String| to_py_err(Error::InvalidConfig { name: "snapshot", reason });
+        if estimates.is_empty() {
+            return Err(bad("holds no estimate".into()));
+        }
+        if let Some(i) = estimates.iter().position(|e| !settings_valid(e.prior, e.limit)) {
+            return Err(bad(format!("estimate {i} has an invalid prior or limit")));
+        }
+        Ok(PyMassEstimates { model: Model::new(params).map_err(to_py_err)?, estimates })
+    }
+}
+
+/// `MassEstimates` from `get_snapshot()` bytes (what unpickling calls).
+#[pyfunction]
+pub fn _mass_estimates_from_snapshot(snapshot: &[u8]) -> PyResult<PyMassEstimates> {
+    PyMassEstimates::from_snapshot(snapshot)
+}
+
 #[pymethods]
 impl PyMassEstimates {
     /// `num_systems` estimates on the model `params` (default: the paper's), each 1
@@ -87,6 +117,35 @@ impl PyMassEstimates {
 
     fn __len__(&self) -> usize {
         self.estimates.len()
+    }
+
+    /// Every estimate's exact state (its sums and last observation) and the model, as bytes
+    /// (`set_snapshot`; pickling and `copy.deepcopy` use it): a copy continues bit-identically.
+    fn get_snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = snapshot::encode(Kind::MassEstimates, &(self.model.params, &self.estimates))
+            .map_err(to_py_err)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Restores `get_snapshot()` bytes of as many estimates; all or nothing (ValueError
+    /// for bytes that are not such a snapshot or hold another number).
+    fn set_snapshot(&mut self, snapshot: &[u8]) -> PyResult<()> {
+        let other = PyMassEstimates::from_snapshot(snapshot)?;
+        if other.estimates.len() != self.estimates.len() {
+            return Err(PyValueError::new_err(format!(
+                "snapshot: holds {} estimates, this batch has {}",
+                other.estimates.len(),
+                self.estimates.len()
+            )));
+        }
+        *self = other;
+        Ok(())
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let restore = py.import("hopper_env._core")?.getattr("_mass_estimates_from_snapshot")?;
+        let bytes = self.get_snapshot(py)?;
+        Ok((restore, PyTuple::new(py, [bytes])?))
     }
 
     /// The current estimate of each system's mass factor (true / model).

@@ -40,6 +40,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<params::PyParams>()?;
     m.add_class::<simulator::Simulator>()?;
     m.add_class::<adapt::PyMassEstimates>()?;
+    m.add_function(wrap_pyfunction!(adapt::_mass_estimates_from_snapshot, m)?)?;
     m.add_function(wrap_pyfunction!(simulator::_simulator_from_snapshot, m)?)?;
     controller::register(m)?;
     task::register(m)?;
