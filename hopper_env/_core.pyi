@@ -652,8 +652,10 @@ class TaskBatch:
         Buffers, C-contiguous with N = num_envs: `obs`, `final_obs` float32 (N, obs_dim);
         `reward` float64 (N,); `terminated`, `truncated`, `ended` (the episode ended this step),
         `diverged` bool (N,); `terms` float64 (N, len(reward_terms)); `metrics` float64
-        (N, len(metric_names)). Raises TypeError for a wrong dtype, ValueError for a wrong shape
-        or a non-finite action (before anything moves).
+        (N, len(metric_names)). Raises TypeError for a wrong dtype, ValueError for a wrong shape,
+        a non-finite action, or, with `same_step`, an env with no episode running (never
+        reset, or given a next-step batch's snapshot taken after its episode ended), before
+        anything moves.
         """
     def state(self, index: int) -> npt.NDArray[np.float64]:
         """True state `(x, y, q1, q2, ẋ, ẏ, q̇1, q̇2, u)` of env `index`, float64 shape (9,);

@@ -295,3 +295,32 @@ def test_vector_and_sb3_envs_pickle_and_continue_bit_identically() -> None:
     for _ in range(600):
         a = rng.uniform(-1, 1, (3, 1))
         np.testing.assert_array_equal(s.step(a)[0], s2.step(a)[0])
+
+
+def test_same_step_refuses_an_env_with_no_episode_running() -> None:
+    """Same-step autoreset never steps an ended episode on: a batch stepped that way
+    before an env's first reset, or after an env was given a next-step batch's snapshot
+    taken after its episode ended, raises (nothing moves) until that env is reset."""
+    tb = TaskBatch(2, "balance")
+    b = Buffers(2, tb.obs_dim)
+    tb.reset(0, b.obs, seed=0)
+    before = tb.state(0)
+    with pytest.raises(ValueError, match="env 1 has no episode running"):
+        b.step(tb, same_step=True)
+    np.testing.assert_array_equal(tb.state(0), before)
+    tb.reset(1, b.obs, seed=1)
+    b.step(tb, same_step=True)
+    # A next-step batch whose env ended (the zero torque falls): its snapshot, taken
+    # before the step that would reset it, holds no running episode.
+    nxt = TaskBatch(1, "balance")
+    nb = Buffers(1, nxt.obs_dim)
+    nxt.reset(0, nb.obs, seed=2)
+    while not nb.ended[0]:
+        nb.step(nxt, same_step=False)
+    tb.set_env_snapshot(0, nxt.get_env_snapshot(0, nb.obs), b.obs)
+    with pytest.raises(ValueError, match="env 0 has no episode running"):
+        b.step(tb, same_step=True)
+    nb.step(nxt, same_step=False)  # ... where next-step autoreset resets it
+    assert not nb.ended[0] and nb.reward[0] == 0.0
+    tb.reset(0, b.obs, seed=0)
+    b.step(tb, same_step=True)

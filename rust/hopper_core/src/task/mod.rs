@@ -465,6 +465,16 @@ impl EnvBatch {
         if let Some(i) = actions.iter().position(|a| !a.is_finite()) {
             return Err(Error::NonFinite { what: "action", index: i, component: None });
         }
+        // Same-step autoreset resets an episode in the step that ends it, so every env it
+        // steps has one running; one that has none (never reset, or put there from a
+        // next-step batch's snapshot taken after its last step) would step a finished
+        // episode on.
+        if mode == Autoreset::SameStep {
+            if let Some(i) = self.envs.iter().position(|e| e.done) {
+                let reason = format!("env {i} has no episode running: reset it first (same-step autoreset)");
+                return Err(Error::InvalidConfig { name: "step", reason });
+            }
+        }
         let cfg = self.cfg;
         out.check(n, cfg.obs_dim())?;
         // Groups of one environment per SIMD lane; the grouping changes no environment's
