@@ -216,10 +216,11 @@ fn check_randomisation(cfg: &TaskConfig) -> Result<()> {
 }
 
 /// What a decoded snapshot must satisfy beyond its types: a valid robot, the nominal
-/// model its parameters give, a consistent hop sequence.
-fn check_env(i: usize, env: &Env) -> Result<()> {
+/// model of the configuration's parameters (what `EnvBatch::new` gives every env), a
+/// consistent hop sequence.
+fn check_env(i: usize, env: &Env, cfg: &TaskConfig) -> Result<()> {
     env.sys.check(i)?;
-    if Model::new(env.nominal.params)? != env.nominal {
+    if Model::new(cfg.params)? != env.nominal {
         return Err(Error::InvalidConfig { name: "snapshot", reason: format!("env {i}: bad nominal model") });
     }
     let ep = &env.ep;
@@ -274,7 +275,7 @@ impl EnvBatch {
             return Err(Error::InvalidConfig { name: "snapshot", reason: "holds no environment".into() });
         }
         for (i, env) in envs.iter().enumerate() {
-            check_env(i, env)?;
+            check_env(i, env, &cfg)?;
         }
         Ok(EnvBatch { cfg, envs, workers: Workers::new(threads)? })
     }
@@ -309,7 +310,7 @@ impl EnvBatch {
         if saved.len() != cfg.obs_dim() {
             return Err(bad("its observation is of another size"));
         }
-        check_env(i, &env)?;
+        check_env(i, &env, &cfg)?;
         obs.copy_from_slice(&saved);
         self.envs[i] = env;
         Ok(())
