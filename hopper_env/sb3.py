@@ -514,6 +514,11 @@ class ObservationSelectVecEnv(VecEnvWrapper):
 _JOINT_STATE = slice(0, OBS_INDEX["q2dot"] + 1)
 
 
+def _joint_state(obs: np.ndarray) -> np.ndarray:
+    """The measured joint state of each row of `obs` (N, d), float64 (N, 8)."""
+    return np.array(np.asarray(obs)[..., _JOINT_STATE], np.float64)
+
+
 class MassAdaptVecEnv(VecEnvWrapper):
     """Scales the agent's torque by a running estimate `f` of how much heavier the robot
     is than its model: the action applied is ``clip(f a, −1, 1)``.
@@ -535,16 +540,15 @@ class MassAdaptVecEnv(VecEnvWrapper):
         self.period = agent_period(venv)
         self.torque_limit = float(cfg["torque_limit"])
         self.estimates = MassEstimates(self.num_envs, params, prior, limit)
-        # The torques applied over the last two agent periods [N m], the latest first.
-        self.tau = np.zeros((self.num_envs, 2))
-
-    def _joint_state(self, obs: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(np.asarray(obs)[:, _JOINT_STATE], np.float64)
+        # The torque applied over the last agent period and the one before [N m]: the
+        # period's data and its instrument.
+        self.tau = np.zeros(self.num_envs)
+        self.tau_before = np.zeros(self.num_envs)
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
-        self.estimates.restart(self._joint_state(obs))
-        self.tau[:] = 0.0
+        self.estimates.restart(_joint_state(obs))
+        self.tau[:], self.tau_before[:] = 0.0, 0.0
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -553,21 +557,19 @@ class MassAdaptVecEnv(VecEnvWrapper):
         self.venv.step_async(scaled)
         # The torque as the env applies it (the float32 action times the limit); kept only
         # once the env has taken the action.
-        self.tau = np.stack([scaled[:, 0].astype(np.float64) * self.torque_limit, self.tau[:, 0]], axis=1)
+        self.tau_before, self.tau = self.tau, scaled[:, 0].astype(np.float64) * self.torque_limit
 
     def step_wait(self):  # type: ignore[override]
         obs, rewards, dones, infos = self.venv.step_wait()
         # The period that just ended ends at the final observation of an env that ended.
-        ended = np.array(obs, np.float64)
+        state = _joint_state(obs)
         for i in np.flatnonzero(dones):
-            ended[i] = infos[i]["terminal_observation"]
-        self.estimates.update(
-            self._joint_state(ended), self.tau[:, 0].copy(), self.tau[:, 1].copy(), self.period
-        )
+            state[i] = _joint_state(infos[i]["terminal_observation"])
+        self.estimates.update(state, self.tau, self.tau_before, self.period)
         if dones.any():
             # An ended env's obs is its next episode's first: its estimate starts again there.
-            self.estimates.restart(self._joint_state(obs), np.asarray(dones, bool))
-            self.tau[dones] = 0.0
+            self.estimates.restart(_joint_state(obs), np.asarray(dones, bool))
+            self.tau[dones], self.tau_before[dones] = 0.0, 0.0
         return obs, rewards, dones, infos
 
 

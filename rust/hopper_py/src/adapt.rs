@@ -174,8 +174,8 @@ impl PyMassEstimates {
         if !(period.is_finite() && period > 0.0) {
             return Err(PyValueError::new_err(format!("period must be positive and finite, got {period}")));
         }
-        for (i, e) in self.estimates.iter_mut().enumerate() {
-            e.update(&self.model, &s[i], tau[i], z[i], period);
+        for (((e, s), tau), z) in self.estimates.iter_mut().zip(&s).zip(tau).zip(z) {
+            e.update(&self.model, s, tau, z, period);
         }
         Ok(())
     }
