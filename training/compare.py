@@ -181,6 +181,15 @@ class Trained(Policy):
         return a
 
 
+def condition_rates(
+    policy: Policy, task: str, episodes: int, seed: int, quick: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """`policy`'s success and fall rates in each of the task's conditions (nominal first,
+    then the sweep points of `task_conditions`), `episodes` seeded episodes each."""
+    rows = [evaluate(policy, task, c, episodes, seed) for c in task_conditions(task, quick)]
+    return np.array([np.mean(m["success"]) for m in rows]), np.array([np.mean(m["fell"]) for m in rows])
+
+
 def env_of(policy: Policy, task: str) -> str:
     """The env id `policy` is evaluated in for `task`."""
     if task == "hop_sequence":

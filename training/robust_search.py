@@ -249,6 +249,16 @@ def outcomes(env: ConditionsVecEnv, thetas: np.ndarray) -> np.ndarray:
     return outcome
 
 
+def condition_outcomes(policy: compare.Trained, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The recovered and fall rates of `policy`'s own law (no correction) in each
+    condition, `episodes` episodes each seeded from `seed` as `ConditionsVecEnv` seeds
+    them: the search's own measure, for probes of a law or its pipeline."""
+    env = conditions_env(policy, 1, episodes)
+    env.episode_seed = seed
+    out = outcomes(env, np.zeros((1, len(env.features)))).reshape(-1, episodes)
+    return (out == 1).mean(1), (out == -1).mean(1)
+
+
 def batched_ars(env: ConditionsVecEnv, curve: list[dict[str, float]], t0: float, **kwargs: Any) -> Any:
     """sb3-contrib's ARS whose candidates are evaluated all at once, one group of
     `env` each, on the same episodes (common random numbers), instead of one after

@@ -19,8 +19,6 @@ import json
 import shutil
 from pathlib import Path
 
-import numpy as np
-
 from training import checkpoints, compare
 
 VALIDATION_SEED = 10_000
@@ -28,11 +26,12 @@ VALIDATION_SEED = 10_000
 
 def score(path: Path, task: str, episodes: int, seed: int, quick: bool = False) -> dict[str, float]:
     """Mean success and fall rates of the model at `path` over the task's conditions."""
-    policy = compare.Trained(path)
-    rates = [compare.evaluate(policy, task, c, episodes, seed) for c in compare.task_conditions(task, quick)]
-    success = float(np.mean([np.mean(m["success"]) for m in rates]))
-    fell = float(np.mean([np.mean(m["fell"]) for m in rates]))
-    return {"success": success, "fell": fell, "score": success - fell}
+    success, fell = compare.condition_rates(compare.Trained(path), task, episodes, seed, quick)
+    return {
+        "success": float(success.mean()),
+        "fell": float(fell.mean()),
+        "score": float(success.mean() - fell.mean()),
+    }
 
 
 def main(argv: list[str] | None = None) -> Path:

@@ -17,7 +17,7 @@ and longer filters in front of it, and a mass-adaptive scale behind it (results 
         --seed 1000 --episodes 50 --law runs/Balance-v1_ars_filter_1/best/model.zip   # and _2
 
 Each probe runs `Balance-v1_ars_filter_0`'s law, unchanged, over the 15 conditions of
-`training.compare` on training seeds (`training.robust_search.outcomes`, the search's
+`training.compare` on training seeds (`training.robust_search.condition_outcomes`, the search's
 own measure), with its 10 ms first-order filter replaced by:
 
 * ``alpha_beta``: the same low-pass, but each angle (and x, y, X, the errors) is
@@ -206,20 +206,15 @@ def law(estimator: Any, path: Path) -> compare.Trained:
 
 def probe(estimator: Any, label: str, episodes: int, seed: int, path: Path = LAW) -> dict[str, Any]:
     policy = law(estimator, path)
-    env = robust_search.conditions_env(policy, 1, episodes)
-    env.episode_seed = seed
     t0 = time.time()
-    out = robust_search.outcomes(env, np.zeros((1, len(env.features)))).reshape(-1, episodes)
-    return report(label, (out == 1).mean(1), (out == -1).mean(1), t0, digits=3)
+    recovered, fell = robust_search.condition_outcomes(policy, episodes, seed)
+    return report(label, recovered, fell, t0, digits=3)
 
 
 def validate(estimator: Any, label: str, episodes: int, seed: int, path: Path = LAW) -> dict[str, Any]:
     policy = law(estimator, path)
     t0 = time.time()
-    conditions = compare.task_conditions("balance", False)
-    rows = [compare.evaluate(policy, "balance", c, episodes, seed) for c in conditions]
-    recovered = np.array([np.mean(m["success"]) for m in rows])
-    fell = np.array([np.mean(m["fell"]) for m in rows])
+    recovered, fell = compare.condition_rates(policy, "balance", episodes, seed)
     return report(label, recovered, fell, t0, digits=4)
 
 

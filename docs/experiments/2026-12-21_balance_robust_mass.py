@@ -7,10 +7,10 @@ shipped as training/models/Balance-v1_ars_mass_0, seeds 1 and 2 are the folders 
     .venv/bin/python docs/experiments/2026-12-21_balance_robust_mass.py
 
 * ``validation``: each law over the 15 conditions of `training.compare` on validation
-  seeds (10000…, 50 episodes per condition; `training.compare.evaluate`);
+  seeds (10000…, 50 episodes per condition; `training.compare.condition_rates`);
 * ``prior``, ``filter``: seed 0's law with the estimate's `prior`, or the observation
   filter's time constant, changed, on training seeds (5000000…, 32 episodes per
-  condition; `training.robust_search.outcomes`, the search's own measure).
+  condition; `training.robust_search.condition_outcomes`, the search's own measure).
 
 The comparison's seeds (1000…) are for reporting only: `python -m training.compare
 --tasks balance --no-gif --models training/models/Balance-v1_ars_mass_0/best/model.zip
@@ -55,20 +55,15 @@ def main() -> None:
     conditions = compare.task_conditions("balance", False)
     validation = []
     for law in LAWS:
-        t0, policy = time.time(), compare.Trained(law)
-        rows = [compare.evaluate(policy, "balance", c, 50, 10000) for c in conditions]
-        recovered = np.array([np.mean(m["success"]) for m in rows])
-        fell = np.array([np.mean(m["fell"]) for m in rows])
+        t0 = time.time()
+        recovered, fell = compare.condition_rates(compare.Trained(law), "balance", 50, 10000)
         validation.append(row(recovered, fell, t0, law=str(law)))
 
     def changed(key: str, **setting: float) -> dict[str, Any]:
         policy = compare.Trained(LAWS[0])
         setattr(policy, key, setting)
-        env = robust_search.conditions_env(policy, 1, 32)
-        env.episode_seed = 5_000_000
         t0 = time.time()
-        out = robust_search.outcomes(env, np.zeros((1, len(env.features)))).reshape(-1, 32)
-        return row((out == 1).mean(1), (out == -1).mean(1), t0, **setting)
+        return row(*robust_search.condition_outcomes(policy, 32, 5_000_000), t0, **setting)
 
     prior = [changed("mass_adapt", prior=p) for p in (0.001, 0.003, 0.01, 0.03, 0.1, 0.3)]
     filters = [changed("obs_filter", time_constant=t) for t in (0.006, 0.008, 0.01, 0.012, 0.015, 0.02)]
