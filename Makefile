@@ -127,6 +127,10 @@ IMITATION_HP := --hp 'imitation={targets: [0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6,
 	--hp n_steps=256 --hp batch_size=4096 --hp n_epochs=5 --hp learning_rate=3.0e-4 --hp gae_lambda=0.95 \
 	--hp 'policy_kwargs=dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.SiLU, log_std_init=-2.0)' \
 	--hp 'env_kwargs={fall_penalty: 0.0}' --hp 'eval_env_kwargs={}'
+train-hop-residual-ars: build ## Hop-v1 experiment: phase-gated linear residual on the robust controller by random search over randomised robots, SEED=0|1|2 (about 25 min; not shipped, README "Training")
+	$(PY) -m training.hop_search --run-name Hop-v1_ars_residual_$(SEED) --seed $(SEED) --updates 20 --checkpoint-every 5
+	$(PY) -m training.select_checkpoint runs/Hop-v1_ars_residual_$(SEED)
+
 train-hop-imitation: build ## Hop-v1 experiment: PPO with reference-state initialisation and an imitation reward from the analytic hops (20 M steps, about 35 min; README "Training")
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --seed $(SEED) --n-envs 64 --total-timesteps 20000000 \
 		--eval-freq 1000000 $(EVAL) --run-name Hop-v1_ppo_imitation_$(SEED) $(IMITATION_HP)
@@ -201,4 +205,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build build-ci compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-balance-robust-mass train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build build-ci compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-balance-robust-mass train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-residual-ars train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

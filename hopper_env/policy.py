@@ -123,6 +123,13 @@ class AnalyticPolicy:
                 self._ctrl.set_balance(0.0, indices=[i])
         self._targets[i] = target
 
+    def phases(self) -> list[str]:
+        """Each env's phase after the last `predict`: "balance", "launch", "flight" or
+        "landing" (empty before the first)."""
+        if self._ctrl is None:
+            return []
+        return self._ctrl.phases()
+
     def predict(
         self,
         observation: np.ndarray,

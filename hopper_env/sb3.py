@@ -265,18 +265,55 @@ def residual_action(base: np.ndarray, action: np.ndarray, scale: float | np.ndar
     """The action a residual policy applies: ``clip(base + scale * action, -1, 1)`` as
     float32, `base` being the analytic controller's action (both as fractions of the
     torque limit, `action` reshaped to `base`'s shape; `scale` a number or one per row,
-    e.g. the scale times `residual_gate`)."""
+    e.g. `residual_scale`)."""
     total = np.clip(base + scale * np.asarray(action).reshape(base.shape), -1.0, 1.0)
     return total.astype(np.float32)
 
 
+# The analytic controller's phases a phase-gated residual acts in (none while it balances
+# before a hop: there the robust controller identifies the mass from its own torques).
+RESIDUAL_PHASES = ("launch", "flight", "landing")
+
+
+def phase_features(obs: np.ndarray, phases: Sequence[str]) -> np.ndarray:
+    """A phase-gated residual's observation: per row of `obs` (N, d), one block
+    ``[obs, 1]`` per phase of `RESIDUAL_PHASES`, the one of the controller's current
+    phase filled and the others zero, float32 (N, 3 (d + 1)). A linear policy on it has
+    weights and a bias of its own in each phase, and is zero while balancing."""
+    obs = np.asarray(obs, np.float32)
+    n, d = obs.shape
+    out = np.zeros((n, len(RESIDUAL_PHASES), d + 1), np.float32)
+    for k, name in enumerate(RESIDUAL_PHASES):
+        rows = np.array([p == name for p in phases], bool)
+        out[rows, k, :d] = obs[rows]
+        out[rows, k, d] = 1.0
+    return out.reshape(n, -1)
+
+
+def residual_scale(
+    obs: np.ndarray, scale: float, gate: float, phases: Sequence[str] | None = None
+) -> np.ndarray:
+    """Per row, the factor on a residual's action: ``scale * residual_gate(obs, gate)``,
+    or for a phase-gated residual (`phases` given) `scale`, times the gate only in the
+    landing (the phases before it are far from any balanced rest but start there)."""
+    g = residual_gate(obs, gate)
+    if phases is not None:
+        g = np.where(np.array([p == "landing" for p in phases])[:, None], g, np.float32(1.0))
+    return (scale * g).astype(np.float32)
+
+
 class ResidualVecEnv(VecEnvWrapper):
     """Wraps a hopper SB3 VecEnv so that the action applied is
-    ``residual_action(analytic(obs), agent_action, scale)``. The analytic controller
-    keeps its phase per env and restarts it at each episode start, so the agent
-    learns a correction on top of the paper's controller, or of the robust one with
-    ``robust=True`` (`scale` bounds how far it can override it; ``gate > 0`` scales the
-    correction by ``residual_gate(obs, gate)``, v1 observations only).
+    ``residual_action(analytic(obs), agent_action, residual_scale(obs, ...))``. The
+    analytic controller keeps its phase per env and restarts it at each episode start,
+    so the agent learns a correction on top of the paper's controller, or of the robust
+    one with ``robust=True`` (`scale` bounds how far it can override it; ``gate > 0``
+    scales the correction by ``residual_gate(obs, gate)``, v1 observations only).
+
+    ``phase=True``: the agent observes `phase_features` of the observation and the
+    controller's phase for it (the controller acts on each observation as it arrives, so
+    its phase is known before the agent's action), and the gate applies in the landing
+    only (`residual_scale`).
 
     ``hold=k`` holds each agent action for k control periods of the controller (one
     agent step is k env steps; its reward is their sum). An env whose episode ends
@@ -285,9 +322,21 @@ class ResidualVecEnv(VecEnvWrapper):
     """
 
     def __init__(
-        self, venv: Any, scale: float = 0.5, *, robust: bool = False, gate: float = 0.0, hold: int = 1
+        self,
+        venv: Any,
+        scale: float = 0.5,
+        *,
+        robust: bool = False,
+        gate: float = 0.0,
+        hold: int = 1,
+        phase: bool = False,
     ) -> None:
-        super().__init__(venv)
+        self.phase = bool(phase)
+        space = venv.observation_space
+        if self.phase:
+            width = len(RESIDUAL_PHASES) * (space.shape[0] + 1)
+            space = spaces.Box(-np.inf, np.inf, (width,), np.float32)
+        super().__init__(venv, observation_space=space)
         self.scale = float(scale)
         self.gate = float(gate)
         self.hold = int(hold)
@@ -299,35 +348,53 @@ class ResidualVecEnv(VecEnvWrapper):
             raise ValueError(f"gate must be non-negative (0: no gate), got {gate}")
         self.base = AnalyticPolicy(venv, robust=robust)
         self._obs: np.ndarray | None = None
-        self._start = np.ones(self.num_envs, bool)
+        self._base: np.ndarray | None = None
+        self._phases: list[str] | None = None
         self._actions: np.ndarray | None = None
 
+    def _observe(self, obs: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """The controller acts on `obs` (its action is applied at the next step); returns
+        what the agent observes."""
+        self._obs = obs
+        self._base, _ = self.base.predict(obs, episode_start=start)
+        self._phases = self.base.phases() if self.phase else None
+        return phase_features(obs, self._phases) if self._phases is not None else obs
+
     def reset(self) -> np.ndarray:
-        self._obs = self.venv.reset()
-        self._start[:] = True
-        return self._obs
+        return self._observe(self.venv.reset(), np.ones(self.num_envs, bool))
 
     def step_async(self, actions: np.ndarray) -> None:
         assert self._obs is not None, "reset() first"
         self._actions = np.asarray(actions)
 
     def step_wait(self):  # type: ignore[override]
-        assert self._obs is not None and self._actions is not None, "step_async() first"
+        assert self._base is not None and self._actions is not None, "step_async() first"
         total = np.zeros(self.num_envs, np.float32)
         ended = np.zeros(self.num_envs, bool)
         final: list[dict[str, Any] | None] = [None] * self.num_envs
-        for _ in range(self.hold):
-            base, _ = self.base.predict(self._obs, episode_start=self._start)
+        last_phase = ["balance"] * self.num_envs
+        obs, dones = self._obs, np.zeros(self.num_envs, bool)
+        for k in range(self.hold):
+            if k > 0:
+                self._observe(obs, dones.copy())
             # After its episode ended inside the hold, an env runs the controller alone.
-            scale = np.where(ended[:, None], 0.0, self.scale * residual_gate(self._obs, self.gate))
-            obs, rewards, dones, infos = self.venv.step(residual_action(base, self._actions, scale))
+            scale = np.where(
+                ended[:, None], 0.0, residual_scale(self._obs, self.scale, self.gate, self._phases)
+            )
+            obs, rewards, dones, infos = self.venv.step(residual_action(self._base, self._actions, scale))
             total += np.where(ended, 0.0, rewards).astype(np.float32)
             for i in np.flatnonzero(dones & ~ended):
                 final[i] = infos[i]
+                if self._phases is not None:
+                    last_phase[i] = self._phases[i]
             ended |= dones
-            self._obs, self._start = obs, dones.copy()
         infos = [f if f is not None else info for f, info in zip(final, infos, strict=True)]
-        return self._obs, total, ended, infos
+        if self.phase:
+            # The final observation in the phase of the controller's last action.
+            _rewrite_terminal_observations(
+                infos, ended, lambda i, o: phase_features(o[None], [last_phase[i]])[0]
+            )
+        return self._observe(obs, dones.copy()), total, ended, infos
 
 
 def _rewrite_terminal_observations(infos: list[dict[str, Any]], dones: np.ndarray, rewrite: Any) -> None:

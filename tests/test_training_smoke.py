@@ -230,7 +230,13 @@ def test_dagger_returns_bootstrap_time_limits_but_not_falls() -> None:
 
 
 @pytest.mark.parametrize(
-    "flag", [["--residual-gate", "0.3"], ["--residual-hold", "4"], ["--residual-base", "robust"]]
+    "flag",
+    [
+        ["--residual-gate", "0.3"],
+        ["--residual-hold", "4"],
+        ["--residual-base", "robust"],
+        ["--residual-phase"],
+    ],
 )
 def test_residual_options_without_a_residual_are_refused(flag: list[str], tmp_path: Path) -> None:
     from training import train

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -128,6 +129,7 @@ class Trained(Policy):
         self.residual_robust = args.get("residual_base", "paper") == "robust"
         self.residual_gate = float(args.get("residual_gate", 0.0))
         self.residual_hold = int(args.get("residual_hold", 1))
+        self.residual_phase = bool(args.get("residual_phase", False))
         self.error_integral: dict[str, float] | None = cfg["hyperparams"].get("error_integral")
         self.obs_filter: dict[str, float] | None = cfg["hyperparams"].get("obs_filter")
         self.observe: list[str] | None = cfg["hyperparams"].get("observe")
@@ -165,28 +167,42 @@ class Trained(Policy):
         return venv
 
     def act(self, obs: np.ndarray, episode_start: np.ndarray) -> np.ndarray:
-        from hopper_env.sb3 import residual_action, residual_gate
+        from hopper_env.sb3 import phase_features, residual_action, residual_scale
 
-        a, _ = self.model.predict(obs.astype(np.float32), deterministic=True)
-        if self.base is not None:
-            # The analytic controller reads the raw observation.
-            raw = obs if self.norm_env is None else self.norm_env.get_original_obs()
-            base, _ = self.base.predict(raw, episode_start=episode_start)
-            # A held residual (trained with --residual-hold k) changes every k periods of an episode.
-            self._age = np.where(episode_start, 0, self._age)
-            fresh = (self._age % self.residual_hold == 0)[:, None]
-            self._held = a if self._held is None else np.where(fresh, a, self._held)
-            self._age += 1
-            a = residual_action(base, self._held, self.residual * residual_gate(raw, self.residual_gate))
-        return a
+        if self.base is None:
+            return self.model.predict(obs.astype(np.float32), deterministic=True)[0]
+        # The analytic controller reads the raw observation.
+        raw = obs if self.norm_env is None else self.norm_env.get_original_obs()
+        base, _ = self.base.predict(raw, episode_start=episode_start)
+        # A phase-gated residual (--residual-phase) observes the controller's phase.
+        phases = self.base.phases() if self.residual_phase else None
+        seen = obs if phases is None else phase_features(raw, phases)
+        a, _ = self.model.predict(seen.astype(np.float32), deterministic=True)
+        # A held residual (trained with --residual-hold k) changes every k periods of an episode.
+        self._age = np.where(episode_start, 0, self._age)
+        fresh = (self._age % self.residual_hold == 0)[:, None]
+        self._held = a if self._held is None else np.where(fresh, a, self._held)
+        self._age += 1
+        return residual_action(
+            base, self._held, residual_scale(raw, self.residual, self.residual_gate, phases)
+        )
 
 
 def condition_rates(
-    policy: Policy, task: str, episodes: int, seed: int, quick: bool = False
+    policy: Policy,
+    task: str,
+    episodes: int,
+    seed: int,
+    quick: bool = False,
+    hop_lengths: Sequence[float] = HOP_LENGTHS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """`policy`'s success and fall rates in each of the task's conditions (nominal first,
-    then the sweep points of `task_conditions`), `episodes` seeded episodes each."""
-    rows = [evaluate(policy, task, c, episodes, seed) for c in task_conditions(task, quick)]
+    then the sweep points of `task_conditions`), `episodes` seeded episodes each (Hop:
+    of `hop_lengths`, cycled)."""
+    rows = [
+        evaluate(policy, task, c, episodes, seed, hop_lengths=hop_lengths)
+        for c in task_conditions(task, quick)
+    ]
     return np.array([np.mean(m["success"]) for m in rows]), np.array([np.mean(m["fell"]) for m in rows])
 
 
@@ -211,16 +227,17 @@ def evaluate(
     episodes: int,
     seed: int,
     sequences: list[list[float]] = SEQUENCES,
+    hop_lengths: Sequence[float] = HOP_LENGTHS,
 ) -> dict[str, np.ndarray]:
     """Runs `episodes` seeded episodes (one per env, all in one batch) and returns their
-    metrics; HopSequence episodes hop `sequences`, cycled."""
+    metrics; Hop episodes hop `hop_lengths` and HopSequence episodes `sequences`, cycled."""
     from hopper_env.sb3 import HopperVecEnv
 
     opts = dict(cond.options)
     targets: list[float | None] = [None] * episodes
     resets: list[dict[str, Any]] = [{} for _ in range(episodes)]
     if task == "hop":
-        targets = [HOP_LENGTHS[i % len(HOP_LENGTHS)] for i in range(episodes)]
+        targets = [hop_lengths[i % len(hop_lengths)] for i in range(episodes)]
         resets = [{"target": t} for t in targets]
     if task == "hop_sequence":
         hops = [sequences[i % len(sequences)] for i in range(episodes)]

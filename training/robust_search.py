@@ -63,7 +63,74 @@ SEARCH_FEATURES = (
 RELATIVE_FLOOR = 0.01
 
 
-class ConditionsVecEnv(VecEnv):
+class GroupedVecEnv(VecEnv):
+    """What the searches' VecEnvs share: `venvs`, one batch per condition, each of
+    `groups` × `episodes` envs (group-major), run as one VecEnv whose envs have no
+    methods or attributes of their own."""
+
+    venvs: list[Any]
+    groups: int
+    episodes: int
+    episode_seed: int
+    steps: int
+
+    def seed_episodes(self) -> None:
+        """Seeds the next reset of every condition: env `e` of each group of condition
+        `k` gets ``episode_seed + 1000 k + e``, so that the groups run the same episodes."""
+        for k, v in enumerate(self.venvs):
+            seeds = [self.episode_seed + 1000 * k + e for e in range(self.episodes)]
+            # HopperVecEnv reads (and checks) SB3's per-env seeds at its next reset.
+            v.unwrapped._seeds = seeds * self.groups
+
+    def step_batches(self, actions: np.ndarray) -> None:
+        """Hands each condition's batch its rows of `actions` (N, 1)."""
+        lo = 0
+        for v in self.venvs:
+            v.step_async(actions[lo : lo + v.num_envs])
+            lo += v.num_envs
+
+    def wait_batches(self, score: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """Every batch's step, joined: observations, rewards (`score(metrics)` on the step
+        an episode ends, else 0), dones and infos."""
+        obs, dones, infos = [], [], []
+        for v in self.venvs:
+            o, _, d, i = v.step_wait()
+            obs.append(o)
+            dones.append(d)
+            infos += list(i)
+        done = np.concatenate(dones)
+        reward = np.zeros(self.num_envs, np.float32)
+        for j in np.flatnonzero(done):
+            reward[j] = score(infos[j]["episode_metrics"])
+        self.steps += self.num_envs
+        return np.concatenate(obs), reward, done, infos
+
+    def group_of(self) -> np.ndarray:
+        """The group of each env."""
+        one = np.repeat(np.arange(self.groups), self.episodes)
+        return np.concatenate([one] * len(self.venvs))
+
+    def close(self) -> None:
+        for v in self.venvs:
+            v.close()
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        return [None] * self.num_envs
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self, attr_name)] * self.num_envs
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        raise NotImplementedError(f"{type(self).__name__} has no per-env methods")
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False] * self.num_envs
+
+
+class ConditionsVecEnv(GroupedVecEnv):
     """A linear law's correction as a VecEnv, over several batches of a task, one per
     condition.
 
@@ -115,58 +182,17 @@ class ConditionsVecEnv(VecEnv):
         return ((norm[:, self.columns] + self.offset) * self.relative).astype(np.float32)
 
     def reset(self) -> np.ndarray:
-        for k, v in enumerate(self.venvs):
-            seeds = [self.episode_seed + 1000 * k + e for e in range(self.episodes)]
-            # HopperVecEnv reads (and checks) SB3's per-env seeds at its next reset.
-            v.unwrapped._seeds = seeds * self.groups
+        self.seed_episodes()
         self.norm = np.concatenate([v.reset() for v in self.venvs])
         return self._features(self.norm)
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.clip(self.norm @ self.w0 + self.b0 + np.asarray(actions).reshape(-1), -1.0, 1.0)
-        a = a.astype(np.float32)[:, None]
-        for v, lo, hi in zip(self.venvs, self.bounds[:-1], self.bounds[1:], strict=True):
-            v.step_async(a[lo:hi])
+        self.step_batches(a.astype(np.float32)[:, None])
 
     def step_wait(self):  # type: ignore[no-untyped-def]
-        obs, dones, infos = [], [], []
-        for v in self.venvs:
-            o, _, d, i = v.step_wait()
-            obs.append(o)
-            dones.append(d)
-            infos += list(i)
-        done = np.concatenate(dones)
-        reward = np.zeros(self.num_envs, np.float32)
-        for j in np.flatnonzero(done):
-            m = infos[j]["episode_metrics"]
-            reward[j] = float(m["success"]) - float(m["fell"])
-        self.steps += self.num_envs
-        self.norm = np.concatenate(obs)
+        self.norm, reward, done, infos = self.wait_batches(lambda m: float(m["success"]) - float(m["fell"]))
         return self._features(self.norm), reward, done, infos
-
-    def group_of(self) -> np.ndarray:
-        """The group of each env."""
-        one = np.repeat(np.arange(self.groups), self.episodes)
-        return np.concatenate([one] * len(self.venvs))
-
-    def close(self) -> None:
-        for v in self.venvs:
-            v.close()
-
-    def seed(self, seed: int | None = None) -> list[int | None]:
-        return [None] * self.num_envs
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self, attr_name)] * self.num_envs
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
-        raise NotImplementedError("ConditionsVecEnv has no per-env methods")
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False] * self.num_envs
 
 
 def conditions_env(
@@ -259,10 +285,14 @@ def condition_outcomes(policy: compare.Trained, episodes: int, seed: int) -> tup
     return (out == 1).mean(1), (out == -1).mean(1)
 
 
-def batched_ars(env: ConditionsVecEnv, curve: list[dict[str, float]], t0: float, **kwargs: Any) -> Any:
+def batched_ars(
+    env: GroupedVecEnv, curve: list[dict[str, float]], t0: float, args: argparse.Namespace
+) -> Any:
     """sb3-contrib's ARS whose candidates are evaluated all at once, one group of
     `env` each, on the same episodes (common random numbers), instead of one after
-    another on different ones."""
+    another on different ones. Its policy is a linear correction ``θ · obs`` (no bias)
+    that starts at zero: the search starts from the law it corrects; `args` holds the
+    search settings (n_delta, n_top, learning_rate, delta_std, seed)."""
     import torch
     from sb3_contrib import ARS
 
@@ -290,7 +320,18 @@ def batched_ars(env: ConditionsVecEnv, curve: list[dict[str, float]], t0: float,
             )
             return torch.as_tensor(per[:-2] * env.episodes * len(env.venvs), dtype=torch.float32)
 
-    return BatchedARS(env=env, **kwargs)
+    return BatchedARS(
+        env=env,
+        policy="LinearPolicy",
+        zero_policy=True,
+        policy_kwargs={"with_bias": False, "squash_output": False},
+        device="cpu",
+        n_delta=args.n_delta,
+        n_top=args.n_top,
+        learning_rate=args.learning_rate,
+        delta_std=args.delta_std,
+        seed=args.seed,
+    )
 
 
 def export(law: tuple[np.ndarray, float], base_path: Path, out: Path) -> None:
@@ -403,21 +444,8 @@ def main(argv: list[str] | None = None) -> Path:
     env = conditions_env(base, 2 * args.n_delta + 2, args.episodes, law=start)
     curve: list[dict[str, float]] = []
     t0 = time.perf_counter()
-    model = batched_ars(
-        env,
-        curve,
-        t0,
-        policy="LinearPolicy",
-        n_delta=args.n_delta,
-        n_top=args.n_top,
-        learning_rate=args.learning_rate,
-        delta_std=args.delta_std,
-        # The search starts from the base law: a zero correction, no bias (see SEARCH_FEATURES).
-        zero_policy=True,
-        policy_kwargs={"with_bias": False, "squash_output": False},
-        seed=args.seed,
-        device="cpu",
-    )
+    # The search starts from the base law: a zero correction, no bias (see SEARCH_FEATURES).
+    model = batched_ars(env, curve, t0, args)
 
     def save(tag: int) -> None:
         out = checkpoints.model_path(run, tag)

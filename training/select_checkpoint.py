@@ -8,8 +8,10 @@ meant to be robust is judged over all of them: every periodic checkpoint
 (`checkpoints/model_<steps>_steps.zip`, with its normalisation statistics) and the
 current `best/` run the task's nominal episodes and every sweep point of
 `training.compare` on the validation seeds (10000…, disjoint from the comparison's
-1000…); the one with the highest mean of (success rate − fall rate) over those
-conditions replaces `best/`. `best/selection.json` records every candidate's score.
+1000…; Hop episodes hop `VALIDATION_HOP_LENGTHS`, not the comparison's lengths: a hop
+from rest on a given robot is the same episode whatever its seed); the one with the
+highest mean of (success rate − fall rate) over those conditions replaces `best/`.
+`best/selection.json` records every candidate's score.
 """
 
 from __future__ import annotations
@@ -22,11 +24,15 @@ from pathlib import Path
 from training import checkpoints, compare
 
 VALIDATION_SEED = 10_000
+# Hop lengths of the validation episodes, between the comparison's (compare.HOP_LENGTHS).
+VALIDATION_HOP_LENGTHS = (0.33, 0.42, 0.51, 0.58, 0.67)
 
 
 def score(path: Path, task: str, episodes: int, seed: int, quick: bool = False) -> dict[str, float]:
     """Mean success and fall rates of the model at `path` over the task's conditions."""
-    success, fell = compare.condition_rates(compare.Trained(path), task, episodes, seed, quick)
+    success, fell = compare.condition_rates(
+        compare.Trained(path), task, episodes, seed, quick, hop_lengths=VALIDATION_HOP_LENGTHS
+    )
     return {
         "success": float(success.mean()),
         "fell": float(fell.mean()),
@@ -54,7 +60,11 @@ def main(argv: list[str] | None = None) -> Path:
     if src.parent != best:
         steps = checkpoints.steps(src)
         shutil.copy2(src, best / "model.zip")
-        shutil.copy2(checkpoints.stats_path(src), best / "vecnormalize.pkl")
+        stats = checkpoints.stats_path(src)
+        if stats.exists():
+            shutil.copy2(stats, best / "vecnormalize.pkl")
+        else:  # a model without normalisation (training.hop_search's)
+            (best / "vecnormalize.pkl").unlink(missing_ok=True)
         (best / "best.json").write_text(json.dumps({"timesteps": steps, **results[chosen]}, indent=2))
     (best / "selection.json").write_text(
         json.dumps(
@@ -63,6 +73,7 @@ def main(argv: list[str] | None = None) -> Path:
                 "episodes": args.episodes,
                 "quick": args.quick,
                 "seed": args.seed,
+                **({"hop_lengths": list(VALIDATION_HOP_LENGTHS)} if task == "hop" else {}),
                 "chosen": chosen,
                 "candidates": results,
             },

@@ -60,6 +60,9 @@ class Args:
     residual_hold: int = 1
     """> 1: the residual agent acts every this many control periods, holding its action
     (one agent step = this many env steps; the budget counts agent steps)"""
+    residual_phase: bool = False
+    """the residual observes the controller's phase (hopper_env.sb3.phase_features: weights
+    of its own in the launch, the flight and the landing, none while balancing)"""
     resume: str | None = None
     """continue training the final model of this run folder (its algorithm, env,
     residual scale, hyperparameters and VecNormalize statistics), or its `best/`
@@ -99,6 +102,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     ap.add_argument("--residual-base", default=d.residual_base, choices=["paper", "robust"])
     ap.add_argument("--residual-gate", type=float, default=d.residual_gate)
     ap.add_argument("--residual-hold", type=int, default=d.residual_hold)
+    ap.add_argument("--residual-phase", action="store_true")
     ap.add_argument(
         "--resume",
         default=None,
@@ -138,6 +142,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
         a.residual_base,
         a.residual_gate,
         a.residual_hold,
+        a.residual_phase,
         a.resume,
         a.dagger,
         a.n_envs,
@@ -167,6 +172,7 @@ def resolve_config(args: Args) -> dict[str, Any]:
         args.residual_base = prev["args"].get("residual_base", "paper")
         args.residual_gate = prev["args"].get("residual_gate", 0.0)
         args.residual_hold = prev["args"].get("residual_hold", 1)
+        args.residual_phase = prev["args"].get("residual_phase", False)
         cfg = {**prev["hyperparams"], **args.hyperparams}
     else:
         table = yaml.safe_load((Path(__file__).parent / "hyperparams" / f"{args.algo}.yml").read_text())
@@ -303,11 +309,16 @@ def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     cfg = resolve_config(args)
     if args.residual <= 0 and (
-        args.residual_base != "paper" or args.residual_gate or args.residual_hold != 1
+        args.residual_base != "paper" or args.residual_gate or args.residual_hold != 1 or args.residual_phase
     ):
         raise SystemExit(
-            "--residual-base, --residual-gate and --residual-hold shape a residual: add --residual SCALE"
+            "--residual-base, --residual-gate, --residual-hold and --residual-phase shape a residual: "
+            "add --residual SCALE"
         )
+    if args.residual_phase and cfg.get("normalize"):
+        # compare.py rebuilds a residual's observation from the raw one; normalisation
+        # statistics of the phase features would have no env to load into.
+        raise SystemExit("--residual-phase trains without observation normalisation: set normalize: false")
     for key in ("obs_filter", "observe"):
         if args.residual > 0 and cfg.get(key):
             raise SystemExit(f"{key} is for a policy acting alone: it cannot be combined with --residual")
@@ -371,7 +382,12 @@ def main(argv: list[str] | None = None) -> Path:
         if args.residual > 0:
             robust = args.residual_base == "robust"
             venv = ResidualVecEnv(
-                venv, scale=args.residual, robust=robust, gate=args.residual_gate, hold=args.residual_hold
+                venv,
+                scale=args.residual,
+                robust=robust,
+                gate=args.residual_gate,
+                hold=args.residual_hold,
+                phase=args.residual_phase,
             )
         venv = agent_pipeline(venv, **{k: cfg.get(k) for k in PIPELINE})
         return VecMonitor(venv)
