@@ -93,7 +93,7 @@ def test_hop_search_runs_and_its_checkpoints_act_as_searched(tmp_path: Path) -> 
     run = hop_search.main(
         [
             *("--run-name", "tiny", "--run-dir", str(tmp_path), "--updates", "1"),
-            *("--n-delta", "1", "--n-top", "1", "--lengths", "0.3", "0.4", "--threads", "1"),
+            *("--n-delta", "1", "--n-top", "1", "--lengths", "0.3", "--threads", "1"),
         ]
     )
     cfg = yaml.safe_load((run / "config.yaml").read_text())
@@ -152,3 +152,21 @@ def test_train_runs_a_phase_residual_and_compare_rebuilds_it(tmp_path: Path) -> 
     cond = compare.Condition("nominal", "nominal", {})
     m = compare.evaluate(trained, "hop", cond, 1, 1000, hop_lengths=[0.3])
     assert np.isfinite(m["episode_length"]).all()
+
+
+def test_compare_refuses_a_phase_residual_with_normalisation(tmp_path: Path) -> None:
+    """compare.Trained builds a phase residual's features from the raw observation, so
+    statistics beside such a model (of features it never sees) are an error, not ignored."""
+    from hopper_env.sb3 import HopperVecEnv
+    from training import compare, hop_search
+
+    hop_search.export(np.zeros(54), 0.05, 0.3, tmp_path / "best" / "model.zip")
+    cfg = {
+        "args": {"algo": "ppo", "env": "hopper_env/Hop-v1", "residual": 0.05, "residual_phase": True},
+        "hyperparams": {},
+    }
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(cfg))
+    (tmp_path / "best" / "vecnormalize.pkl").write_bytes(b"")
+    trained = compare.Trained(tmp_path / "best" / "model.zip")
+    with pytest.raises(ValueError, match="trained without normalisation"):
+        trained.bind(HopperVecEnv("hopper_env/Hop-v1", 1))

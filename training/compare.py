@@ -158,6 +158,9 @@ class Trained(Policy):
         self._age = np.zeros(venv.num_envs, int)
         self.norm_env = None
         venv = agent_pipeline(venv, self.obs_filter, self.error_integral, self.observe, self.mass_adapt)
+        if self.residual_phase and self.norm.exists():
+            # Its statistics would be of the phase features, which `act` builds from the raw obs.
+            raise ValueError(f"{self.path}: a phase-gated residual is trained without normalisation")
         if self.norm.exists():
             # The run's statistics, frozen: the model sees normalised observations.
             self.norm_env = VecNormalize.load(str(self.norm), venv)
