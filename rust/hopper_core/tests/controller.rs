@@ -229,10 +229,12 @@ fn hops_of_half_and_six_tenths_metre() {
 #[test]
 fn planner_covers_three_to_seven_tenths_and_caches() {
     let p = planner();
-    for lh in [0.3, 0.4, 0.5, 0.6, 0.7] {
+    // 0.51 m: a launch that bounced and landed 8 cm short used to win its search.
+    for lh in [0.3, 0.4, 0.5, 0.51, 0.6, 0.7] {
         let planned = p.plan(HopRequest::upright(lh)).unwrap();
         let h = &planned.predicted;
         assert!(h.success(), "{lh} m did not land and rebalance");
+        assert!(h.flight_phase_time > 0.0, "{lh} m: touched down before the flight phase: {h:?}");
         assert!((h.hop_length() - lh).abs() <= 0.03, "{lh} m: hop {} m", h.hop_length());
         let t = std::time::Instant::now();
         let again = p.plan(HopRequest::upright(lh)).unwrap();

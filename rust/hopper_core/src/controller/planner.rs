@@ -144,22 +144,34 @@ impl PlannedHop {
     /// The search's score: the mean of the nominal and robust hops' scores, so that a
     /// plan that lands under more of the models is preferred (a failure scores ≥ 100,
     /// a landing < 100); a plan that fails on the nominal model has no robust hops.
-    fn score(&self) -> Real {
-        let total: Real = self.robust.iter().map(|h| score(h, &self.request, true)).sum::<Real>()
-            + score(&self.predicted, &self.request, false);
+    fn score(&self, bounce_fails: bool) -> Real {
+        let total: Real =
+            self.robust.iter().map(|h| score(h, &self.request, true, bounce_fails)).sum::<Real>()
+                + score(&self.predicted, &self.request, false, bounce_fails);
         total / (1 + self.robust.len()) as Real
     }
 }
 
+/// Shortest flight clock a plan may have [s]: the flight foot path (eq 20) runs on it,
+/// so `TH` is fitted to it and kept at least this long.
+const MIN_FLIGHT_PHASE: Real = 0.05;
+
 /// Score of a simulated hop: below 100 it landed and rebalanced (lower is better);
-/// a robust plan also needs each hop within [`HOP_TOLERANCE`] of the request (the
-/// nominal hop's length is corrected afterwards by the commanded `LH`).
-fn score(h: &HopMetrics, request: &HopRequest, within: bool) -> Real {
+/// a robust plan also needs each hop within [`HOP_TOLERANCE`] of the request. The
+/// nominal hop's length is corrected by `LH` (each candidate is simulated after one
+/// correction); one still off by more than the tolerance ranks after every landing
+/// within it.
+///
+/// With `bounce_fails`, a hop whose foot came down before the controller's flight
+/// phase began scores as a failure: a bounce in the launch, whose foot placement never
+/// ran, so `LH` cannot correct its length (measured: such a plan won the 0.51 m hop at
+/// 250 Hz and landed 8 cm short). See [`HopPlanner::plan`] for when that is relaxed.
+fn score(h: &HopMetrics, request: &HopRequest, within: bool, bounce_fails: bool) -> Real {
     let err = (h.hop_length() - request.length).abs();
-    if h.success() && (!within || err <= HOP_TOLERANCE) {
-        (h.hop_length() - request.length).abs() / 0.03
-            + h.slip_landing / 0.03
-            + 0.1 * h.rebalance_time.unwrap_or(10.0)
+    let flew = !bounce_fails || h.flight_phase_time > 0.0;
+    if h.success() && flew && (!within || err <= HOP_TOLERANCE) {
+        let off = if err > HOP_TOLERANCE { 50.0 } else { 0.0 };
+        off + err / 0.03 + h.slip_landing / 0.03 + 0.1 * h.rebalance_time.unwrap_or(10.0)
     } else {
         // Guide the search towards landings with the CoM behind the foot (docs/model.md §5).
         100.0 + (h.touchdown_x + 0.12).abs() * 10.0 + (h.hop_length() - request.length).abs()
@@ -218,12 +230,34 @@ impl HopPlanner {
     }
 
     /// The plan for `request`, from the cache or by search.
+    ///
+    /// The search first ranks bounces as failures. A candidate is scored after one
+    /// `TH`/`LH` correction, and at low control rates (measured: 0.7 m at 100 Hz) a
+    /// candidate that bounces after one correction can fly after three; so if that
+    /// search finds no plan whose nominal hop lands within [`HOP_TOLERANCE`], it is
+    /// repeated with bounces allowed, and the plan whose nominal hop is the closer
+    /// landing kept.
     pub fn plan(&self, request: HopRequest) -> Result<Arc<PlannedHop>> {
         let key = [request.length.to_bits(), request.start_q2.to_bits(), request.landing_q2.to_bits()];
         if let Some(p) = locked(&self.cache).get(&key) {
             return Ok(p.clone());
         }
-        let planned = Arc::new(self.search(request)?);
+        let hop_error = |p: &PlannedHop| (p.predicted.hop_length() - request.length).abs();
+        let planned = match self.search(request, true) {
+            Ok(p) if hop_error(&p) <= HOP_TOLERANCE => p,
+            strict => match (strict, self.search(request, false)) {
+                (Ok(a), Ok(b)) => {
+                    if hop_error(&b) < hop_error(&a) {
+                        b
+                    } else {
+                        a
+                    }
+                }
+                (Ok(a), Err(_)) => a,
+                (Err(_), b) => b?,
+            },
+        };
+        let planned = Arc::new(planned);
         locked(&self.cache).insert(key, planned.clone());
         Ok(planned)
     }
@@ -281,7 +315,7 @@ impl HopPlanner {
             if h.touchdown.is_none() {
                 break;
             }
-            plan.flight_duration = h.flight_phase_time.max(0.05);
+            plan.flight_duration = h.flight_phase_time.max(MIN_FLIGHT_PHASE);
             if h.success() {
                 plan.path_length += request.length - h.hop_length();
             }
@@ -360,7 +394,7 @@ impl HopPlanner {
         Ok(planned)
     }
 
-    fn search(&self, request: HopRequest) -> Result<PlannedHop> {
+    fn search(&self, request: HopRequest, bounce_fails: bool) -> Result<PlannedHop> {
         let cfg = &self.config;
         let n = cfg.grid.max(2);
         let lerp = |(a, b): (Real, Real), i: usize| a + (b - a) * i as Real / (n - 1) as Real;
@@ -375,7 +409,7 @@ impl HopPlanner {
         // result does not depend on the thread count.
         let scored: Vec<Option<(Real, PlannedHop)>> = candidates
             .par_iter()
-            .map(|&(q, v)| self.evaluate(&request, q, v, 1).map(|p| (p.score(), p)))
+            .map(|&(q, v)| self.evaluate(&request, q, v, 1).map(|p| (p.score(bounce_fails), p)))
             .collect();
         let mut best: Option<(Real, PlannedHop)> = None;
         for c in scored.into_iter().flatten() {
@@ -400,7 +434,9 @@ impl HopPlanner {
             let moves = [(step.0, 0.0), (-step.0, 0.0), (0.0, step.1), (0.0, -step.1)];
             let tried: Vec<Option<(Real, PlannedHop)>> = moves
                 .par_iter()
-                .map(|d| self.evaluate(&request, q, (v.0 + d.0, v.1 + d.1), 1).map(|p| (p.score(), p)))
+                .map(|d| {
+                    self.evaluate(&request, q, (v.0 + d.0, v.1 + d.1), 1).map(|p| (p.score(bounce_fails), p))
+                })
                 .collect();
             let mut improved = false;
             for (sc, p) in tried.into_iter().flatten() {
@@ -418,7 +454,7 @@ impl HopPlanner {
         // searched plan if the extra corrections do not help.
         let finished = self
             .evaluate(&request, q, best_plan.com_velocity, 3)
-            .filter(|p| p.score() <= best_score)
+            .filter(|p| p.score(bounce_fails) <= best_score)
             .unwrap_or(best_plan);
         if !finished.predicted.success() {
             return Err(Error::InvalidConfig {
