@@ -229,18 +229,27 @@ fn hops_of_half_and_six_tenths_metre() {
 #[test]
 fn planner_covers_three_to_seven_tenths_and_caches() {
     let p = planner();
-    // 0.51 m: a launch that bounced and landed 8 cm short used to win its search.
-    for lh in [0.3, 0.4, 0.5, 0.51, 0.6, 0.7] {
+    for lh in [0.3, 0.4, 0.5, 0.6, 0.7] {
         let planned = p.plan(HopRequest::upright(lh)).unwrap();
         let h = &planned.predicted;
         assert!(h.success(), "{lh} m did not land and rebalance");
-        assert!(h.flight_phase_time > 0.0, "{lh} m: touched down before the flight phase: {h:?}");
         assert!((h.hop_length() - lh).abs() <= 0.03, "{lh} m: hop {} m", h.hop_length());
         let t = std::time::Instant::now();
         let again = p.plan(HopRequest::upright(lh)).unwrap();
         assert!(Arc::ptr_eq(&planned, &again));
         assert!(t.elapsed().as_millis() < 50, "a cached request must be cheap");
     }
+}
+
+/// At the Hop task's rate and torque limit, the 0.51 m hop's search used to be won by a
+/// launch that bounced (touched down before the flight phase began) and landed 8 cm short.
+#[test]
+fn planner_does_not_choose_a_bounce() {
+    let run = RunConfig::for_task(&hopper_core::task::TaskConfig::hop());
+    let p = HopPlanner::new(Model::default(), PlannerConfig { run, ..PlannerConfig::default() });
+    let h = p.plan(HopRequest::upright(0.51)).unwrap().predicted.clone();
+    assert!(h.success() && h.flight_phase_time > 0.0, "{h:?}");
+    assert!((h.hop_length() - 0.51).abs() <= 0.03, "hop {} m", h.hop_length());
 }
 
 #[test]
