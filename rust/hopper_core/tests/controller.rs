@@ -247,7 +247,7 @@ fn planner_covers_three_to_seven_tenths_and_caches() {
 fn planner_does_not_choose_a_bounce() {
     let run = RunConfig::for_task(&hopper_core::task::TaskConfig::hop());
     let p = HopPlanner::new(Model::default(), PlannerConfig { run, ..PlannerConfig::default() });
-    let h = p.plan(HopRequest::upright(0.51)).unwrap().predicted.clone();
+    let h = p.plan(HopRequest::upright(0.51)).unwrap().predicted;
     assert!(h.success() && h.flight_phase_time > 0.0, "{h:?}");
     assert!((h.hop_length() - 0.51).abs() <= 0.03, "hop {} m", h.hop_length());
 }
