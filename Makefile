@@ -131,6 +131,11 @@ train-hop-residual-ars: build ## Hop-v1 experiment: phase-gated linear residual 
 	$(PY) -m training.hop_search --run-name Hop-v1_ars_residual_$(SEED) --seed $(SEED) --updates 20 --checkpoint-every 5
 	$(PY) -m training.select_checkpoint runs/Hop-v1_ars_residual_$(SEED)
 
+train-hop-landing: build ## train the shipped Hop agent, SEED=0|1|2: a linear residual on the robust controller's landing, by random search over randomised robots (about 20 min)
+	$(PY) -m training.hop_search --run-name Hop-v1_ars_landing_$(SEED) --seed $(SEED) --phases landing \
+		--scale 0.1 --delta-std 0.05 --learning-rate 0.02 --updates 16 --checkpoint-every 4
+	$(PY) -m training.select_checkpoint runs/Hop-v1_ars_landing_$(SEED)
+
 train-hop-imitation: build ## Hop-v1 experiment: PPO with reference-state initialisation and an imitation reward from the analytic hops (20 M steps, about 35 min; README "Training")
 	$(PY) -m training.train --algo ppo --env hopper_env/Hop-v1 --seed $(SEED) --n-envs 64 --total-timesteps 20000000 \
 		--eval-freq 1000000 $(EVAL) --run-name Hop-v1_ppo_imitation_$(SEED) $(IMITATION_HP)
@@ -205,4 +210,4 @@ clean: ## remove build outputs and the venv
 	rm -rf target $(VENV) $(OLDEST_VENV) $(RLLIB_VENV)
 
 
-.PHONY: help venv build build-ci compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-balance-robust-mass train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-residual-ars train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean
+.PHONY: help venv build build-ci compare demo train-balance train-balance-v1 train-balance-robust train-balance-robust-search train-balance-robust-filter train-balance-robust-mass train-hop-dagger-v1 train-hop-imitation train-hop-residual-v1 train-balance-dagger train-balance-residual train-hop-residual train-hop-residual-robust train-hop-residual-ars train-hop-landing train-hop-scratch paper test-rust test-python test-oldest test-rllib train-rllib lint test test-all bench-venv bench soak clean

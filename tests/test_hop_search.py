@@ -94,6 +94,7 @@ def test_hop_search_runs_and_its_checkpoints_act_as_searched(tmp_path: Path) -> 
         [
             *("--run-name", "tiny", "--run-dir", str(tmp_path), "--updates", "1"),
             *("--n-delta", "1", "--n-top", "1", "--lengths", "0.3", "--threads", "1"),
+            *("--phases", "landing"),  # the shipped recipe's (make train-hop-landing)
         ]
     )
     cfg = yaml.safe_load((run / "config.yaml").read_text())
@@ -117,8 +118,20 @@ def test_hop_search_runs_and_its_checkpoints_act_as_searched(tmp_path: Path) -> 
     np.testing.assert_allclose(
         env.standardise(raw) @ theta, raw @ env.raw_weights(theta), rtol=1e-5, atol=1e-5
     )
+    # A residual searched in the landing only: θ has that phase's block alone, and the
+    # exported weights are zero in the launch and the flight.
+    landing = hop_search.HopSearchVecEnv(1, 0.05, 0.3, stats, (0.3,), ("landing",))
+    theta = rng.standard_normal(landing.observation_space.shape[0])
+    assert theta.shape == (len(hop_search.FEATURES) + 1,)
+    np.testing.assert_allclose(
+        landing.standardise(raw) @ theta, raw @ landing.raw_weights(theta), rtol=1e-5, atol=1e-5
+    )
+    np.testing.assert_array_equal((landing.standardise(raw) @ theta)[[0, 1, 3, 4, 5]], 0.0)
+    assert np.all(landing.raw_weights(theta).reshape(3, 18)[:2] == 0)
+    with pytest.raises(ValueError, match="phases"):
+        hop_search.HopSearchVecEnv(1, 0.05, 0.3, stats, (0.3,), ("stance",))
     w = trained.model.policy.action_net.weight.detach().numpy()[0]
-    assert w.shape == (54,) and np.abs(w).sum() > 0
+    assert w.shape == (54,) and np.abs(w[36:]).sum() > 0 and np.all(w[:36] == 0)
     assert torch.all(trained.model.policy.action_net.bias == 0)
 
     cond = compare.Condition("nominal", "nominal", {})

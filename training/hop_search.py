@@ -81,8 +81,19 @@ class HopSearchVecEnv(GroupedVecEnv):
     `hop_score` on the step an episode ends."""
 
     def __init__(
-        self, groups: int, scale: float, gate: float, stats: np.ndarray, lengths: tuple[float, ...] = GRID
+        self,
+        groups: int,
+        scale: float,
+        gate: float,
+        stats: np.ndarray,
+        lengths: tuple[float, ...] = GRID,
+        phases: tuple[str, ...] = RESIDUAL_PHASES,
     ) -> None:
+        unknown = set(phases) - set(RESIDUAL_PHASES)
+        if unknown or not phases:
+            raise ValueError(f"phases must be a non-empty subset of {RESIDUAL_PHASES}, got {phases}")
+        # The phases the residual acts in (RESIDUAL_PHASES' order); in the others it stays 0.
+        self.active = np.array([k for k, p in enumerate(RESIDUAL_PHASES) if p in phases])
         self.groups = groups
         self.episodes = len(lengths)
         self.scale, self.gate = scale, gate
@@ -95,11 +106,11 @@ class HopSearchVecEnv(GroupedVecEnv):
         self.obs_dim = self.venvs[0].venv.observation_space.shape[0]
         self.columns = np.array([OBS_INDEX[f] for f in FEATURES])
         # Per phase: mean and std of each feature (stats has shape (phases, 2, features)).
-        self.mean, self.std = stats[:, 0], stats[:, 1]
+        self.mean, self.std = stats[self.active, 0], stats[self.active, 1]
         self.episode_seed = TRAINING_SEED
         self.lengths = np.array(lengths)
         self.steps = 0
-        width = len(RESIDUAL_PHASES) * (len(FEATURES) + 1)
+        width = len(self.active) * (len(FEATURES) + 1)
         self.render_mode = None
         super().__init__(
             len(CONDITIONS) * groups * self.episodes,
@@ -108,19 +119,19 @@ class HopSearchVecEnv(GroupedVecEnv):
         )
 
     def standardise(self, features: np.ndarray) -> np.ndarray:
-        """Raw phase features (N, phases × (obs_dim + 1)) → the search's (N, phases ×
-        (len(FEATURES) + 1))."""
-        blocks = features.reshape(len(features), len(RESIDUAL_PHASES), self.obs_dim + 1)
+        """Raw phase features (N, phases × (obs_dim + 1)) → the search's (N, active
+        phases × (len(FEATURES) + 1))."""
+        blocks = features.reshape(len(features), len(RESIDUAL_PHASES), self.obs_dim + 1)[:, self.active]
         on = blocks[:, :, -1:]  # 1 in the current phase's block
         z = (blocks[:, :, self.columns] - self.mean) / self.std * on
         return np.concatenate([z, on], axis=2).reshape(len(features), -1).astype(np.float32)
 
     def raw_weights(self, theta: np.ndarray) -> np.ndarray:
         """The linear actor on the raw phase features that acts as θ on the standardised ones."""
-        t = theta.reshape(len(RESIDUAL_PHASES), len(FEATURES) + 1)
+        t = theta.reshape(len(self.active), len(FEATURES) + 1)
         w = np.zeros((len(RESIDUAL_PHASES), self.obs_dim + 1))
-        w[:, self.columns] = t[:, :-1] / self.std
-        w[:, -1] = t[:, -1] - np.sum(t[:, :-1] * self.mean / self.std, axis=1)
+        w[np.ix_(self.active, self.columns)] = t[:, :-1] / self.std
+        w[self.active, -1] = t[:, -1] - np.sum(t[:, :-1] * self.mean / self.std, axis=1)
         return w.reshape(-1)
 
     def reset(self) -> np.ndarray:
@@ -189,6 +200,13 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument(
         "--lengths", type=float, nargs="+", default=list(GRID), help="hop lengths of the episodes [m]"
     )
+    ap.add_argument(
+        "--phases",
+        nargs="+",
+        choices=RESIDUAL_PHASES,
+        default=list(RESIDUAL_PHASES),
+        help="the controller's phases the residual acts in (zero in the others)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
@@ -221,7 +239,7 @@ def main(argv: list[str] | None = None) -> Path:
     t0 = time.perf_counter()
     stats = feature_stats(args.scale, args.gate, lengths)
     print(f"feature statistics and plans: {time.perf_counter() - t0:.0f} s", flush=True)
-    env = HopSearchVecEnv(2 * args.n_delta + 2, args.scale, args.gate, stats, lengths)
+    env = HopSearchVecEnv(2 * args.n_delta + 2, args.scale, args.gate, stats, lengths, tuple(args.phases))
     curve: list[dict[str, float]] = []
     # The search starts from the controller alone: a zero residual.
     model = batched_ars(env, curve, t0, args)

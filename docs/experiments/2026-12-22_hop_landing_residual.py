@@ -1,0 +1,57 @@
+"""What the landing residual's search changed, on held-out episodes of its own kind of
+robot (README, "Training", "Hop-v1 landing residual"): each seed's selected agent
+against the robust controller alone (its zero residual) on randomised robots (µ ∈
+[0.2, 0.8], one mass factor in [0.8, 1.2]), `EPISODES` episodes seeded from
+select_checkpoint's validation seed 10000 (the search draws its episodes from 1,000,000
+on, the comparison from 1000), hopping VALIDATION_HOP_LENGTHS in turn.
+
+    make train-hop-landing SEED=0   # and SEED=1, SEED=2
+    .venv/bin/python docs/experiments/2026-12-22_hop_landing_residual.py
+
+Writes docs/experiments/2026-12-22_hop_landing_residual/results.json (about 5 min).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from training import compare
+from training.hop_search import RANDOM
+from training.select_checkpoint import VALIDATION_HOP_LENGTHS, VALIDATION_SEED
+
+EPISODES = 200
+RUNS = [Path(f"runs/Hop-v1_ars_landing_{seed}/best/model.zip") for seed in (0, 1, 2)]
+
+randomised = compare.Condition("randomised", "µ [0.2, 0.8], m × [0.8, 1.2]", RANDOM)
+
+
+def rates(m: dict[str, np.ndarray]) -> dict[str, float]:
+    ok = m["success"] > 0
+    err = 100 * np.abs(m["hop_error"][ok])
+    return {
+        "episodes": len(ok),
+        "success": float(ok.mean()),
+        "fell": float(np.mean(m["fell"])),
+        "hop_error_median_cm": float(np.median(err)) if ok.any() else math.nan,
+        "hop_error_p90_cm": float(np.percentile(err, 90)) if ok.any() else math.nan,
+    }
+
+
+policies = {"analytic_robust": compare.Analytic(robust=True)} | {
+    str(p.parent.parent.name): compare.Trained(p) for p in RUNS
+}
+out: dict[str, dict[str, float]] = {}
+for name, policy in policies.items():
+    m = compare.evaluate(
+        policy, "hop", randomised, EPISODES, VALIDATION_SEED, hop_lengths=VALIDATION_HOP_LENGTHS
+    )
+    out[name] = rates(m)
+    print(name, out[name], flush=True)
+dest = Path(__file__).with_suffix("") / "results.json"
+dest.parent.mkdir(exist_ok=True)
+dest.write_text(json.dumps(out, indent=1))
+print(f"wrote {dest}")
