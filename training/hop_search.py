@@ -4,6 +4,11 @@ robots (issue 10's learned Hop agent: residual RL).
     python -m training.hop_search --run-name Hop-v1_ars_residual_0 --updates 20 --seed 0
     python -m training.select_checkpoint runs/Hop-v1_ars_residual_0
 
+The shipped Hop agent (`make train-hop-landing`) is this search with ``--phases
+landing``: the residual acts in the controller's landing only, where most of its
+failures on randomised robots happen after a touchdown within the tolerance, and cannot
+move the nominal hops' touchdown.
+
 PPO residuals on the hop controller lost what they started with (README, "Training"):
 the hop is hypersensitive to small torques held for tens of milliseconds, and PPO's
 per-step exploration and noisy updates move the torque by more than the corrections

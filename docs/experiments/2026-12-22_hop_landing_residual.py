@@ -5,7 +5,6 @@ against the robust controller alone (its zero residual) on randomised robots (µ
 select_checkpoint's validation seed 10000 (the search draws its episodes from 1,000,000
 on, the comparison from 1000), hopping VALIDATION_HOP_LENGTHS in turn.
 
-    make train-hop-landing SEED=0   # and SEED=1, SEED=2
     .venv/bin/python docs/experiments/2026-12-22_hop_landing_residual.py
 
 Writes docs/experiments/2026-12-22_hop_landing_residual/results.json (about 5 min).
@@ -24,7 +23,13 @@ from training.hop_search import RANDOM
 from training.select_checkpoint import VALIDATION_HOP_LENGTHS, VALIDATION_SEED
 
 EPISODES = 200
-RUNS = [Path(f"runs/Hop-v1_ars_landing_{seed}/best/model.zip") for seed in (0, 1, 2)]
+# The selected agents as committed: seed 0 shipped, seeds 1 and 2 next to this script
+# (each `make train-hop-landing SEED=n` writes runs/Hop-v1_ars_landing_n/ the same way).
+HERE = Path(__file__).with_suffix("")
+RUNS = [
+    Path("training/models/Hop-v1_ars_landing_0/best/model.zip"),
+    *(HERE / f"Hop-v1_ars_landing_{seed}" / "best" / "model.zip" for seed in (1, 2)),
+]
 
 randomised = compare.Condition("randomised", "µ [0.2, 0.8], m × [0.8, 1.2]", RANDOM)
 
@@ -51,7 +56,6 @@ for name, policy in policies.items():
     )
     out[name] = rates(m)
     print(name, out[name], flush=True)
-dest = Path(__file__).with_suffix("") / "results.json"
-dest.parent.mkdir(exist_ok=True)
+dest = HERE / "results.json"
 dest.write_text(json.dumps(out, indent=1))
 print(f"wrote {dest}")
