@@ -131,7 +131,7 @@ train-hop-residual-ars: build ## Hop-v1 experiment: phase-gated linear residual 
 	$(PY) -m training.hop_search --run-name Hop-v1_ars_residual_$(SEED) --seed $(SEED) --updates 20 --checkpoint-every 5
 	$(PY) -m training.select_checkpoint runs/Hop-v1_ars_residual_$(SEED)
 
-train-hop-landing: build ## train the shipped Hop agent, SEED=0|1|2: a linear residual on the robust controller's landing, by random search over randomised robots (about 20 min)
+train-hop-landing: build ## train the shipped Hop agent, SEED=0|1|2: a linear residual on the robust controller's landing, by random search over randomised robots (16-27 min here)
 	$(PY) -m training.hop_search --run-name Hop-v1_ars_landing_$(SEED) --seed $(SEED) --phases landing \
 		--scale 0.1 --delta-std 0.05 --learning-rate 0.02 --updates 16 --checkpoint-every 4
 	$(PY) -m training.select_checkpoint runs/Hop-v1_ars_landing_$(SEED)
