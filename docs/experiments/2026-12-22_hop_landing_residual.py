@@ -13,7 +13,6 @@ Writes docs/experiments/2026-12-22_hop_landing_residual/results.json (about 5 mi
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -35,15 +34,10 @@ randomised = compare.Condition("randomised", "µ [0.2, 0.8], m × [0.8, 1.2]", R
 
 
 def rates(m: dict[str, np.ndarray]) -> dict[str, float]:
-    ok = m["success"] > 0
-    err = 100 * np.abs(m["hop_error"][ok])
-    return {
-        "episodes": len(ok),
-        "success": float(ok.mean()),
-        "fell": float(np.mean(m["fell"])),
-        "hop_error_median_cm": float(np.median(err)) if ok.any() else math.nan,
-        "hop_error_p90_cm": float(np.percentile(err, 90)) if ok.any() else math.nan,
-    }
+    """The comparison's own Hop summary (compare.summarise), the figures reported here."""
+    s = compare.summarise("hop", m)
+    keys = ("success", "fell", "hop_error_median_cm", "hop_error_p90_cm")
+    return {"episodes": len(m["success"]), **{k: s[k] for k in keys}}
 
 
 policies = {"analytic_robust": compare.Analytic(robust=True)} | {
