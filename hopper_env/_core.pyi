@@ -362,9 +362,11 @@ class AnalyticController:
 
         `robust=True` (docs/model.md §5.6): the controllers estimate the robot's mass factor
         and scale their torques by it (balancing: from its own torques as it goes; each hop:
-        0.3 s of torque dither and 1 s of balancing before the launch), hops are planned to
-        land also at friction µ 0.3 and 0.8, and the flight's foot path is re-planned at
-        lift-off. Sine tracking is the paper's either way. False: the paper's controller.
+        0.3 s of torque dither and 1 s of balancing before the launch), balancing runs the
+        recovery layer over eq (13) (gentler poles, or a searched torque sequence, while eq
+        (13) would fall), hops are planned to land also at friction µ 0.3 and 0.8, and the
+        flight's foot path is re-planned at lift-off. Sine tracking is the paper's either
+        way. False: the paper's controller.
 
         Raises ValueError for num_systems < 1, a non-positive or non-finite period or limit, or a
         period that is not a multiple of the physics step `DEFAULT_DT`.

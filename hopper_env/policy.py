@@ -85,8 +85,10 @@ class AnalyticPolicy:
     centimetre (about 4 s each, cached for the process). ``robust=True`` acts as
     ``AnalyticController(robust=True)``: it estimates the robot's mass factor (balancing:
     from its own torques as it goes; hops: with a 0.3 s dither before each launch) and
-    scales its torques by it, and hops are planned to land over friction µ 0.3–0.8 with
-    the flight re-planned at lift-off (about 6 s per plan).
+    scales its torques by it, balances with the recovery layer over eq (13) (gentler
+    poles, or a searched torque sequence, while eq (13) would fall; docs/model.md §5.6),
+    and hops are planned to land over friction µ 0.3–0.8 with the flight re-planned at
+    lift-off (about 6 s per plan).
     """
 
     def __init__(self, env: Any, *, landing_q2: float = 0.0, robust: bool = False) -> None:

@@ -413,6 +413,21 @@ def test_robust_analytic_policy_recovers_balance_on_a_heavier_robot() -> None:
     assert recovered(True) >= 0.9
 
 
+def test_robust_analytic_policy_recovers_from_larger_start_rates() -> None:
+    """Balance-v1 with start rates of ±0.5 rad/s, 60 episodes: eq (13) folds the knee in
+    about half of them (52 % recover); the robust controller's recovery layer, which
+    takes gentler poles or searches for torques while eq (13)'s prediction would fall,
+    recovers in 98 % (200 episodes in docs/balance_basin.txt: 54 and 99 %)."""
+
+    def recovered(robust: bool) -> float:
+        venv = make_vec("hopper_env/Balance-v1", 60, velocity_perturbation=0.5)
+        return recovery_rate(venv, AnalyticPolicy(venv, robust=robust), seed=1000)
+
+    paper, robust = recovered(False), recovered(True)
+    assert paper <= 0.65, paper
+    assert robust >= 0.9 and robust - paper >= 0.3, (paper, robust)
+
+
 def test_mass_factor_range_draws_one_factor_for_every_link_per_episode() -> None:
     """`mass_factor=(lo, hi)` scales m1, m2 and I2 by one factor per episode; a fixed
     factor draws nothing, so its episodes start where the default's do (but for the

@@ -1,18 +1,25 @@
-//! Which pushes could any torque-limited controller recover from? A hopper balanced at
-//! rest in a Balance target configuration (µ 0.4, 250 Hz, ±200 N m, the true state
-//! observed) gets one push of the Balance task's kind (a horizontal impulse on the
-//! upper link, 2–6 N s, either sign), then:
+//! Which perturbations could any torque-limited controller recover from? Two sets of
+//! Balance episodes (µ 0.4, 250 Hz, ±200 N m, the true state observed):
 //!
-//! * the paper's balance law (eq 13) acts for 5 s;
-//! * a search over torque sequences acts for the first 1.6 s or 3 s (16 or 30
-//!   piecewise-constant torques of 0.1 s within the limit; the cross-entropy method: 20
-//!   rounds of 256 candidates, the best 26 refitting a Gaussian, started from eq (13)'s
-//!   own torques; the better of the two searches counts), and eq (13) the rest of 5 s.
+//! * pushes: a hopper balanced at rest in a Balance target configuration gets one push
+//!   of the Balance task's kind (a horizontal impulse on the upper link, 2–6 N s,
+//!   either sign);
+//! * start rates: the Balance task's episodes with start rates of ±0.5 rad/s (seeds
+//!   1000…), the basin study's hardest start cell, where the recovery layer still falls.
+//!
+//! Each is run for 5 s with the paper's balance law (eq 13), with the recovery layer
+//! over it (`controller::recovery`) choosing pole spreads only, with the layer and its
+//! online search (the robust controller's), and, where the spreads-only layer falls,
+//! with an offline search over torque sequences for the first 0.8 s, 1.6 s or 3 s (8, 16 or 30
+//! piecewise-constant torques of 0.1 s within the limit; the cross-entropy method: 20
+//! rounds of 256 candidates, the best 26 refitting a Gaussian, started from the layer's
+//! own torques; the best of the searches counts), and the spreads-only layer the rest
+//! of 5 s.
 //!
 //! Recovered: not fallen (the task's fall: knee or head on the ground, CoM below 0.25 m
 //! or over 0.4 m from the foot) and balanced within 0.01 at 5 s. A recovery the search
 //! finds is an existence proof (a controller could do it); the search failing proves
-//! nothing, but bounds what a torque-only recovery that hands back to eq (13) does.
+//! nothing, but bounds what a torque-only recovery that hands back to the layer does.
 //!
 //! Run: `cargo run --release -p hopper_core --example push_recovery > docs/push_recovery.txt`
 use rand::SeedableRng;
@@ -21,6 +28,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
 use hopper_core::controller::balance::{balance_error, BalanceGains};
+use hopper_core::controller::recovery::Recovery;
 use hopper_core::task::episode::Env;
 use hopper_core::task::termination::Termination;
 use hopper_core::task::TaskConfig;
@@ -28,8 +36,11 @@ use hopper_core::{Model, Real};
 
 const TARGETS: [Real; 3] = [-1.0, -0.3, 0.4];
 const PUSHES: [Real; 10] = [-6.0, -5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+/// Start-rate episodes (Balance seeds 1000…) and their rates \[rad/s\].
+const START_EPISODES: usize = 200;
+const START_RATES: Real = 0.5;
 /// The searches' horizons, in segments.
-const HORIZONS: [usize; 2] = [16, 30];
+const HORIZONS: [usize; 3] = [8, 16, 30];
 const SEGMENT: Real = 0.1;
 const ROUNDS: usize = 20;
 const CANDIDATES: usize = 256;
@@ -59,27 +70,66 @@ impl Outcome {
     }
 }
 
-/// The episode: pushed by `push` at rest in target `q2d`, torque `plan[k]` over segment k
-/// (none: eq 13 throughout), then eq (13). Also returns eq (13)'s mean torque per segment.
+/// Where an episode starts.
+#[derive(Debug, Clone, Copy)]
+enum Start {
+    /// At rest in target `q2d`, pushed by `push` \[N s\].
+    Pushed { q2d: Real, push: Real },
+    /// The Balance task's episode with seed `1000 + k` (its own target and start).
+    Seeded { k: usize },
+}
+
+/// Which controller runs an episode (after a plan, if any).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Law {
+    /// Eq (13).
+    Paper,
+    /// The recovery layer, its pole spreads only.
+    Layer,
+    /// The recovery layer with its own (online) search (the robust controller's, less the
+    /// mass estimate).
+    LayerSearch,
+}
+
+/// The episode from `start`: torque `plan[k]` over segment k, then `law_kind`. Also
+/// returns the law's mean torque per segment.
 fn episode(
     m: &Model,
     cfg: &TaskConfig,
-    q2d: Real,
-    push: Real,
+    start: Start,
     plan: Option<&[Real]>,
+    law_kind: Law,
 ) -> (Outcome, Vec<Real>) {
     let mut env = Env::new(*m, 0);
-    env.reset(cfg, &[q2d]).expect("a valid target");
-    env.sys.apply_push(push);
-    let (q1d, _) = env.ep.q_target;
+    match start {
+        Start::Pushed { q2d, push } => {
+            env.reset(cfg, &[q2d]).expect("a valid target");
+            env.sys.apply_push(push);
+        }
+        Start::Seeded { k } => {
+            env.seed(1000 + k as u64);
+            env.reset(cfg, &[]).expect("a valid episode");
+        }
+    }
+    let (q1d, q2d) = env.ep.q_target;
     let gains = BalanceGains::new(m, q1d, q2d).expect("balanced target");
+    let mut recovery = (law_kind != Law::Paper).then(|| {
+        let mut r = Recovery::new(m, gains).expect("balanced target");
+        r.search = r.search.filter(|_| law_kind == Law::LayerSearch);
+        r
+    });
     let per_segment = (SEGMENT / cfg.control_period).round() as usize;
     let segments = plan.map_or(*HORIZONS.iter().max().expect("horizons"), |p| p.len());
     let mut law = vec![0.0; segments];
     for k in 0..cfg.max_steps() {
         let s = *env.sys.state();
         let seg = k / per_segment;
-        let own = gains.torque(m, &s).clamp(-cfg.torque_limit, cfg.torque_limit);
+        // The layer chooses every period, also under a plan, so that it hands over warm.
+        let own = match &mut recovery {
+            Some(r) => r.torque(m, &s, cfg.control_period, cfg.torque_limit),
+            None => gains.torque(m, &s),
+        }
+        .clamp(-cfg.torque_limit, cfg.torque_limit);
         if seg < segments {
             law[seg] += own / per_segment as Real;
         }
@@ -97,13 +147,13 @@ fn episode(
     (Outcome { fell_at: None, error }, law)
 }
 
-/// The cross-entropy search over `start.len()` segments; returns the best outcome found.
-fn search(m: &Model, cfg: &TaskConfig, q2d: Real, push: Real, start: &[Real]) -> Outcome {
+/// The cross-entropy search over `start_plan.len()` segments; returns the best outcome
+/// found (the search stops once one recovers).
+fn search(m: &Model, cfg: &TaskConfig, start: Start, start_plan: &[Real], seed: u64) -> Outcome {
     let limit = cfg.torque_limit;
-    let segments = start.len();
-    let seed = ((q2d * 10.0) as i64 * 100 + push as i64) as u64 * 64 + segments as u64;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut mean, mut std) = (start.to_vec(), vec![0.4 * limit; segments]);
+    let segments = start_plan.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed * 64 + segments as u64);
+    let (mut mean, mut std) = (start_plan.to_vec(), vec![0.4 * limit; segments]);
     let mut best: Option<Outcome> = None;
     for _ in 0..ROUNDS {
         let mut scored: Vec<(Real, Vec<Real>)> = (0..CANDIDATES)
@@ -116,13 +166,16 @@ fn search(m: &Model, cfg: &TaskConfig, q2d: Real, push: Real, start: &[Real]) ->
                         (mean[k] + dz).clamp(-limit, limit)
                     })
                     .collect();
-                let out = episode(m, cfg, q2d, push, Some(&plan)).0;
+                let out = episode(m, cfg, start, Some(&plan), Law::Layer).0;
                 if best.is_none_or(|b| out.cost() < b.cost()) {
                     best = Some(out);
                 }
                 (out.cost(), plan)
             })
             .collect();
+        if best.is_some_and(|b| b.recovered(cfg.balanced_tol)) {
+            break;
+        }
         scored.sort_by(|a, b| a.0.total_cmp(&b.0));
         for k in 0..segments {
             let xs: Vec<Real> = scored[..ELITE].iter().map(|(_, p)| p[k]).collect();
@@ -135,28 +188,51 @@ fn search(m: &Model, cfg: &TaskConfig, q2d: Real, push: Real, start: &[Real]) ->
     best.expect("at least one candidate")
 }
 
+/// Eq (13), the layer (spreads only), the layer with its online search, and (where the
+/// spreads-only layer does not recover) the best offline search, then that layer.
+fn study(m: &Model, cfg: &TaskConfig, start: Start, seed: u64) -> [Outcome; 4] {
+    let paper = episode(m, cfg, start, None, Law::Paper).0;
+    let online = episode(m, cfg, start, None, Law::LayerSearch).0;
+    let (layer, law) = episode(m, cfg, start, None, Law::Layer);
+    let found = if layer.recovered(cfg.balanced_tol) {
+        layer
+    } else {
+        let mut best = layer;
+        for h in HORIZONS {
+            let o = search(m, cfg, start, &law[..h], seed);
+            if o.cost() < best.cost() {
+                best = o;
+            }
+            if best.recovered(cfg.balanced_tol) {
+                break;
+            }
+        }
+        best
+    };
+    [paper, layer, online, found]
+}
+
 fn main() {
     let m = Model::default();
     let cfg = TaskConfig { angle_perturbation: 0.0, velocity_perturbation: 0.0, ..TaskConfig::balance() };
     let tol = cfg.balanced_tol;
-    let cases: Vec<(Real, Real)> = TARGETS.iter().flat_map(|&q| PUSHES.map(|p| (q, p))).collect();
     let t0 = std::time::Instant::now();
-    let results: Vec<(Outcome, Outcome)> = cases
+    let cases: Vec<(Real, Real)> = TARGETS.iter().flat_map(|&q| PUSHES.map(|p| (q, p))).collect();
+    let pushed: Vec<[Outcome; 4]> = cases
         .par_iter()
         .map(|&(q2d, push)| {
-            let (paper, law) = episode(&m, &cfg, q2d, push, None);
-            let found = if paper.recovered(tol) {
-                paper
-            } else {
-                let tries = HORIZONS.map(|h| search(&m, &cfg, q2d, push, &law[..h]));
-                *tries.iter().min_by(|a, b| a.cost().total_cmp(&b.cost())).expect("a search")
-            };
-            (paper, found)
+            let seed = ((q2d * 10.0) as i64 * 100 + push as i64) as u64;
+            study(&m, &cfg, Start::Pushed { q2d, push }, seed)
         })
         .collect();
-    println!("# Push recovery: eq (13) against a search over torque-limited sequences\n");
+    let rates = TaskConfig { velocity_perturbation: START_RATES, ..TaskConfig::balance() };
+    let seeded: Vec<[Outcome; 4]> = (0..START_EPISODES)
+        .into_par_iter()
+        .map(|k| study(&m, &rates, Start::Seeded { k }, k as u64))
+        .collect();
+    println!("# Push recovery: eq (13), the recovery layer, and a search over torque-limited sequences\n");
     println!(
-        "One push at rest in the target configuration, µ {}, {} Hz, ±{} N m; recovered = not fallen and within {tol} of balance at 5 s (`ok`); `fell t` = fell at t s; `off e` = standing, error e at 5 s. Search: {HORIZONS:?} torques of {SEGMENT} s, then eq (13) (cross-entropy, {ROUNDS} × {CANDIDATES} candidates each, the better one shown; run only where eq (13) fails).\n",
+        "µ {}, {} Hz, ±{} N m; recovered = not fallen and within {tol} of balance at 5 s (`ok`); `fell t` = fell at t s; `off e` = standing, error e at 5 s. Search: {HORIZONS:?} torques of {SEGMENT} s, then the spreads-only recovery layer (cross-entropy, {ROUNDS} × {CANDIDATES} candidates each, the best one shown; run only where that layer fails).\n",
         cfg.params.mu,
         1.0 / cfg.control_period,
         cfg.torque_limit
@@ -166,31 +242,53 @@ fn main() {
         None if o.error < tol => "ok".into(),
         None => format!("off {:.3}", o.error),
     };
+    println!("## One push at rest in the target configuration\n");
     print!("| q2d [rad] | controller |");
     for p in PUSHES {
         print!(" {p:+} N s |");
     }
     println!("\n|---|---|{}", "---|".repeat(PUSHES.len()));
+    let names = [
+        "eq (13)",
+        "recovery layer, spreads only",
+        "recovery layer with its search",
+        "offline search, then the layer (spreads only)",
+    ];
     for (i, q2d) in TARGETS.iter().enumerate() {
-        let row = &results[i * PUSHES.len()..(i + 1) * PUSHES.len()];
-        print!("| {q2d} | eq (13) |");
-        for (paper, _) in row {
-            print!(" {} |", show(paper));
+        let row = &pushed[i * PUSHES.len()..(i + 1) * PUSHES.len()];
+        for (j, name) in names.iter().enumerate() {
+            print!("| {q2d} | {name} |");
+            for r in row {
+                print!(" {} |", show(&r[j]));
+            }
+            println!();
         }
-        print!("\n| {q2d} | search, then eq (13) |");
-        for (_, found) in row {
-            print!(" {} |", show(found));
-        }
-        println!();
     }
-    let count = |f: &dyn Fn(&(Outcome, Outcome)) -> bool| results.iter().filter(|r| f(r)).count();
-    let n = results.len();
+    let summary = |rs: &[[Outcome; 4]]| {
+        names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| {
+                let ok = rs.iter().filter(|r| r[j].recovered(tol)).count();
+                let fell = rs.iter().filter(|r| r[j].fell_at.is_some()).count();
+                format!("{name}: {ok} of {} recovered, {fell} fell", rs.len())
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    println!("\n{}.\n", summary(&pushed));
+    println!("## The Balance task's episodes with start rates ±{START_RATES} rad/s\n");
     println!(
-        "\neq (13): {} of {n} pushes recovered, {} fell; with the search: {} recovered, {} fell. [{:.0} s]",
-        count(&|r| r.0.recovered(tol)),
-        count(&|r| r.0.fell_at.is_some()),
-        count(&|r| r.1.recovered(tol)),
-        count(&|r| r.1.fell_at.is_some()),
-        t0.elapsed().as_secs_f64()
+        "{START_EPISODES} episodes (seeds 1000…, the task's targets and start angles): {}.\n",
+        summary(&seeded)
     );
+    let kept: Vec<usize> = (0..START_EPISODES).filter(|&k| seeded[k][1].fell_at.is_some()).collect();
+    println!(
+        "The falls of the spreads-only layer, episode by episode (with its online search / offline search): {}.",
+        kept.iter()
+            .map(|&k| format!("{k} {} / {}", show(&seeded[k][2]), show(&seeded[k][3])))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!("\n[{:.0} s]", t0.elapsed().as_secs_f64());
 }

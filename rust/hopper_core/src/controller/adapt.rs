@@ -215,10 +215,25 @@ impl AdaptiveBalance {
     /// Eq (13) for `gains`, scaled by the estimate and limited to `±limit` (a non-finite
     /// torque becomes 0).
     pub fn act(&mut self, m: &Model, gains: &BalanceGains, obs: &State, period: Real, limit: Real) -> Real {
+        self.act_with(m, obs, period, limit, |_| gains.torque(m, obs))
+    }
+
+    /// [`act`](Self::act) with the torque on the model from `law`, which is given the
+    /// torque limit on the model (`limit` over the estimate: the scaled torques act on the
+    /// robot as the unscaled ones on the model).
+    pub fn act_with(
+        &mut self,
+        m: &Model,
+        obs: &State,
+        period: Real,
+        limit: Real,
+        law: impl FnOnce(Real) -> Real,
+    ) -> Real {
         // The instrument: the torque of the period before, computed from an earlier
         // observation than the two that the period's Y is measured from.
         self.estimate.update(m, obs, self.last_tau[0], self.last_tau[1], period);
-        let tau = self.estimate.factor() * gains.torque(m, obs);
+        let f = self.estimate.factor();
+        let tau = f * law(limit / f);
         let tau = limit_torque(tau, limit);
         self.last_tau = [tau, self.last_tau[0]];
         tau

@@ -10,6 +10,7 @@ pub mod hop;
 pub mod launch;
 pub mod planner;
 pub mod policy;
+pub mod recovery;
 pub mod stance;
 pub mod tracking;
 

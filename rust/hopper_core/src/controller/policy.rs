@@ -11,6 +11,7 @@ use crate::controller::adapt::{AdaptiveBalance, AdaptiveHop, IdentifyConfig};
 use crate::controller::balance::{balance_error, BalanceGains};
 use crate::controller::hop::{HopState, Phase};
 use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop};
+use crate::controller::recovery::Recovery;
 use crate::controller::tracking::{sine_point, tracking_torque};
 use crate::error::{Error, Result};
 use crate::math::Real;
@@ -69,7 +70,8 @@ pub struct PolicyConfig {
     pub torque_limit: Real,
     /// The controllers estimate the robot's mass factor and scale their torques by it:
     /// hops identify it before they launch ([`AdaptiveHop`]), balancing as it goes
-    /// ([`AdaptiveBalance`]); `None`: the paper's controller.
+    /// ([`AdaptiveBalance`]), and balancing also runs the [`Recovery`] layer over eq
+    /// (13); `None`: the paper's controller.
     pub identify: Option<IdentifyConfig>,
 }
 
@@ -100,8 +102,9 @@ impl PolicyConfig {
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 enum Mode {
-    /// Eq (13) for a balanced configuration, with a mass estimate when the policy adapts.
-    Balance(BalanceGains, Option<AdaptiveBalance>),
+    /// Eq (13) for a balanced configuration, with a mass estimate and the recovery
+    /// layer when the policy adapts.
+    Balance(BalanceGains, Option<Box<(AdaptiveBalance, Recovery)>>),
     /// The current hop, its phase, its mass identification, and the hops still to
     /// come after it ([`AnalyticPolicy::set_hops`]).
     Hop(Arc<PlannedHop>, HopState, Option<AdaptiveHop>, VecDeque<Arc<PlannedHop>>),
@@ -111,6 +114,19 @@ enum Mode {
         omega: Real,
         t: Real,
     },
+}
+
+/// The mass estimate and recovery layer of a robust balance with `gains`, if the
+/// policy adapts.
+fn robust_balance(
+    m: &Model,
+    config: &PolicyConfig,
+    gains: BalanceGains,
+) -> Result<Option<Box<(AdaptiveBalance, Recovery)>>> {
+    config
+        .identify
+        .map(|c| Ok(Box::new((AdaptiveBalance::new(c.prior), Recovery::new(m, gains)?))))
+        .transpose()
 }
 
 /// One controller per system of a batch.
@@ -182,7 +198,7 @@ impl AnalyticPolicy {
         }
         let model = *planner.model();
         let up = BalanceGains::for_knee_angle(&model, 0.0)?;
-        let adaptive = config.identify.map(|c| AdaptiveBalance::new(c.prior));
+        let adaptive = robust_balance(&model, &config, up)?;
         let modes = crate::batch::try_filled(n, Mode::Balance(up, adaptive), "the controllers")?;
         Ok(AnalyticPolicy { model, config, planner, modes })
     }
@@ -215,7 +231,8 @@ impl AnalyticPolicy {
         }
         self.modes[i] = match task {
             Task::Balance { q2 } => {
-                Mode::Balance(BalanceGains::for_knee_angle(&self.model, q2)?, self.adaptive_balance())
+                let gains = BalanceGains::for_knee_angle(&self.model, q2)?;
+                Mode::Balance(gains, robust_balance(&self.model, &self.config, gains)?)
             }
             Task::Hop(req) => {
                 Mode::Hop(self.plan_near(req)?, HopState::default(), self.adaptive(), VecDeque::new())
@@ -254,11 +271,6 @@ impl AnalyticPolicy {
         p.plan.path_length += req.length - grid;
         p.request.length = req.length;
         Ok(Arc::new(p))
-    }
-
-    /// A fresh mass estimate for balancing, if the policy adapts.
-    fn adaptive_balance(&self) -> Option<AdaptiveBalance> {
-        self.config.identify.map(|c| AdaptiveBalance::new(c.prior))
     }
 
     /// A fresh identification for a new hop, if the policy adapts.
@@ -301,14 +313,19 @@ impl AnalyticPolicy {
 
     /// Resets system `i`'s phase, keeping its task.
     pub fn reset(&mut self, i: usize) {
-        let (fresh, fresh_balance) = (self.adaptive(), self.adaptive_balance());
+        let fresh = self.adaptive();
+        let m = &self.model;
+        let config = &self.config;
         match &mut self.modes[i] {
             Mode::Hop(_, hs, adaptive, _) => {
                 *hs = HopState::default();
                 *adaptive = fresh;
             }
             Mode::Sine { t, .. } => *t = 0.0,
-            Mode::Balance(_, adaptive) => *adaptive = fresh_balance,
+            Mode::Balance(gains, adaptive) => {
+                // The gains were accepted when the task was set, so this cannot fail.
+                *adaptive = robust_balance(m, config, *gains).ok().flatten();
+            }
         }
     }
 
@@ -336,7 +353,12 @@ impl AnalyticPolicy {
         let (period, limit) = (self.config.control_period, self.config.torque_limit);
         let tau = match &mut self.modes[i] {
             Mode::Balance(g, None) => g.torque(m, &s),
-            Mode::Balance(g, Some(a)) => return a.act(m, g, &s, period, limit),
+            Mode::Balance(_, Some(robust)) => {
+                let (a, recovery) = &mut **robust;
+                return a.act_with(m, &s, period, limit, |model_limit| {
+                    recovery.torque(m, &s, period, model_limit)
+                });
+            }
             Mode::Hop(plan, hs, adaptive, queue) => {
                 // A sequence launches its next hop once the landing has rebalanced.
                 let rested = hs.phase == Phase::Landing

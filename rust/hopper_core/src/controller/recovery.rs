@@ -1,0 +1,481 @@
+//! A recovery layer over eq (13): eq (13) with a slower pole set while the paper's
+//! poles would lose the balance, chosen by predicting each law on the stance model.
+//!
+//! Eq (13) places all four poles of the *linearised* stance dynamics; from larger
+//! perturbations its first torques (over 130 N m from joint rates of 0.5 rad/s)
+//! swing the knee so fast that the robot folds along the family of balanced
+//! configurations (X stays near 0 while q2 runs away) until its CoM is too low to
+//! recover. A Balance episode with start rates of ±0.5 rad/s falls this way in 46 %
+//! of cases whether or not the torque is limited or the friction unlimited
+//! (`examples/balance_basin.rs`). Spreading the poles ([`BalanceGains::with_spread`])
+//! asks for gentler torques, at the price of a slower settling near the target. So
+//! every [`RECOVERY_DECISION_PERIOD`] the layer rolls the paper's law and each
+//! spread law out on the stance model for [`RECOVERY_HORIZON`], and uses the paper's
+//! law whenever its rollout keeps the robot safe ([`Safety`]), otherwise the law whose
+//! rollout stays safe longest (the one nearest balance among those safe throughout).
+//! Near the target the paper's law is always safe, so the layer hands over to it and
+//! the settling is eq (13)'s.
+
+use serde::{Deserialize, Serialize};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::controller::balance::{balance_error, BalanceGains};
+use crate::controller::stance::{affine, full_state, rk4_step, stance_part};
+use crate::dynamics::com_offset;
+use crate::error::Result;
+use crate::math::Real;
+use crate::measure::fallen;
+use crate::params::Model;
+use crate::state::{self, State};
+use crate::system::{SimConfig, System};
+use crate::task::termination::balance_lost;
+
+/// Pole spreads the layer may choose besides the paper's (spread 1); chosen on
+/// `examples/balance_basin.rs` (finer or wider sets did not do better there).
+pub const RECOVERY_SPREADS: [Real; 3] = [2.0, 3.0, 4.0];
+/// How often the layer re-chooses its law \[s\].
+pub const RECOVERY_DECISION_PERIOD: Real = 0.02;
+/// How far ahead each law is rolled out \[s\].
+pub const RECOVERY_HORIZON: Real = 1.5;
+/// Step of the rollouts: the law is held over each step, as a 250 Hz controller does \[s\].
+pub const RECOVERY_STEP: Real = 4e-3;
+
+/// What a rollout must keep to count as safe: margins inside the Balance task's fall
+/// (CoM height 0.25 m, offset 0.4 m), a foot that stays loaded, and a ground force
+/// inside a friction cone narrower than the robot's usual one (the controller does
+/// not know µ).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Safety {
+    /// Lowest CoM height above the foot \[m\].
+    pub min_com_height: Real,
+    /// Largest horizontal CoM offset from the foot \[m\].
+    pub max_com_offset: Real,
+    /// Smallest normal ground force \[N\].
+    pub min_normal_force: Real,
+    /// Friction coefficient the tangential force must stay inside.
+    pub mu: Real,
+}
+
+impl Default for Safety {
+    fn default() -> Self {
+        Safety { min_com_height: 0.3, max_com_offset: 0.35, min_normal_force: 20.0, mu: 0.3 }
+    }
+}
+
+/// The layer's search for a torque sequence, run when no law's rollout stays safe:
+/// piecewise-constant torques over the first segments, then the layer, simulated on the
+/// controller's full model (contact included) from the observation, by the
+/// cross-entropy method, started from the layer's own torques. `docs/push_recovery.txt`
+/// measures what such a search finds offline, with a larger budget.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SearchConfig {
+    /// Length of one torque segment \[s\].
+    pub segment: Real,
+    /// Numbers of segments tried in turn (each at most [`MAX_PLAN`]).
+    pub horizons: [usize; 2],
+    /// Rounds of the cross-entropy method per horizon.
+    pub rounds: usize,
+    /// Candidates per round (the first is the mean).
+    pub candidates: usize,
+    /// Best candidates that refit the Gaussian.
+    pub elite: usize,
+    /// Simulated time by which a candidate is judged \[s\].
+    pub judge: Real,
+    /// A candidate that has not fallen and is balanced within this at `judge` is taken
+    /// at once.
+    pub accept: Real,
+}
+
+/// Most segments a searched plan has.
+pub const MAX_PLAN: usize = 16;
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        SearchConfig {
+            segment: 0.05,
+            horizons: [2, 4],
+            rounds: 8,
+            candidates: 64,
+            elite: 8,
+            judge: 3.0,
+            accept: 0.05,
+        }
+    }
+}
+
+/// How a simulated candidate ended: when it fell, if it did, and its balance error.
+#[derive(Debug, Clone, Copy)]
+struct Outcome {
+    fell_at: Option<Real>,
+    error: Real,
+}
+
+impl Outcome {
+    /// A fall costs more the earlier it comes; otherwise the final balance error.
+    fn cost(&self, judge: Real) -> Real {
+        match self.fell_at {
+            Some(t) => 1e3 + 1e2 * (judge - t),
+            None => self.error,
+        }
+    }
+}
+
+/// The recovery layer for one balanced configuration: its laws, the current choice,
+/// and a searched torque sequence while one runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Recovery {
+    /// The paper's law first, then one per [`RECOVERY_SPREADS`].
+    laws: [BalanceGains; 1 + RECOVERY_SPREADS.len()],
+    /// What a safe rollout keeps.
+    pub safety: Safety,
+    /// The search run when no law stays safe; `None`: no search.
+    pub search: Option<SearchConfig>,
+    /// Index into `laws` of the law in use.
+    current: usize,
+    /// Time until the next choice \[s\].
+    until_decision: Real,
+    /// The searched torques [N m] (the first `plan_len`), and the time into them \[s\].
+    plan: [Real; MAX_PLAN],
+    plan_len: usize,
+    plan_t: Real,
+    /// Searches run so far (each seeds its own random stream).
+    searches: u64,
+    /// The last search found nothing: no new one until some law is safe again.
+    hopeless: bool,
+}
+
+impl Recovery {
+    /// The layer for the balanced configuration of `gains` (the paper's law), with the
+    /// default search.
+    pub fn new(m: &Model, gains: BalanceGains) -> Result<Recovery> {
+        let mut laws = [gains; 1 + RECOVERY_SPREADS.len()];
+        for (law, spread) in laws[1..].iter_mut().zip(RECOVERY_SPREADS) {
+            *law = BalanceGains::with_spread(m, gains.q1d, gains.q2d, spread)?;
+        }
+        Ok(Recovery {
+            laws,
+            safety: Safety::default(),
+            search: Some(SearchConfig::default()),
+            current: 0,
+            until_decision: 0.0,
+            plan: [0.0; MAX_PLAN],
+            plan_len: 0,
+            plan_t: 0.0,
+            searches: 0,
+            hopeless: false,
+        })
+    }
+
+    /// The paper's law (the target's gains).
+    pub fn target(&self) -> &BalanceGains {
+        &self.laws[0]
+    }
+
+    /// Pole spread of the law in use (1: the paper's).
+    pub fn spread(&self) -> Real {
+        if self.current == 0 {
+            1.0
+        } else {
+            RECOVERY_SPREADS[self.current - 1]
+        }
+    }
+
+    /// Whether a searched torque sequence is running.
+    pub fn searching(&self) -> bool {
+        self.plan_t < self.plan_len as Real * self.segment() - 1e-9
+    }
+
+    /// Number of searches run so far.
+    pub fn searches(&self) -> u64 {
+        self.searches
+    }
+
+    fn segment(&self) -> Real {
+        self.search.map_or(0.1, |c| c.segment)
+    }
+
+    /// The torque (on the model) over the control period that starts at observation
+    /// `obs`: a searched sequence's while one runs, else the chosen law's, with a new
+    /// choice (and, if no law stays safe, a search) when one is due. `limit` is the
+    /// torque the model may use (the actuator's, divided by a mass estimate if the
+    /// torques are scaled by one).
+    pub fn torque(&mut self, m: &Model, obs: &State, period: Real, limit: Real) -> Real {
+        if self.searching() {
+            let k = ((self.plan_t / self.segment() + 1e-9) as usize).min(self.plan_len - 1);
+            self.plan_t += period;
+            return self.plan[k].clamp(-limit, limit);
+        }
+        if self.until_decision <= 1e-12 {
+            let (choice, safe) = self.choose(m, obs, limit);
+            self.current = choice;
+            self.until_decision = RECOVERY_DECISION_PERIOD;
+            if safe {
+                self.hopeless = false;
+            } else if self.search.is_some() && !self.hopeless {
+                if self.search_plan(m, obs, period, limit) {
+                    self.plan_t = 0.0;
+                    return self.torque(m, obs, period, limit);
+                }
+                self.hopeless = true;
+            }
+        }
+        self.until_decision -= period;
+        self.laws[self.current].torque(m, obs).clamp(-limit, limit)
+    }
+
+    /// The paper's law if its rollout is safe; otherwise the law safe longest, ties
+    /// (safe throughout) going to the one ending nearest balance, then to the current
+    /// one. Also says whether the choice stays safe throughout.
+    fn choose(&self, m: &Model, obs: &State, limit: Real) -> (usize, bool) {
+        let home = self.rollout(m, &self.laws[0], obs, limit);
+        if home.0 >= RECOVERY_HORIZON {
+            return (0, true);
+        }
+        let mut best = (self.current, self.rollout(m, &self.laws[self.current], obs, limit));
+        for (i, g) in self.laws.iter().enumerate().skip(1) {
+            if i == self.current {
+                continue;
+            }
+            let r = self.rollout(m, g, obs, limit);
+            if r.0 > best.1 .0 || (r.0 == best.1 .0 && r.1 < best.1 .1) {
+                best = (i, r);
+            }
+        }
+        (best.0, best.1 .0 >= RECOVERY_HORIZON)
+    }
+
+    /// `law` from `obs` on the stance model (the foot pinned where it is): how long the
+    /// rollout stays safe (the horizon if throughout) and its final balance error
+    /// (infinite if it did not stay safe).
+    fn rollout(&self, m: &Model, law: &BalanceGains, obs: &State, limit: Real) -> (Real, Real) {
+        let sf = &self.safety;
+        let steps = (RECOVERY_HORIZON / RECOVERY_STEP).round() as usize;
+        let mut eta = stance_part(obs);
+        for k in 0..steps {
+            let s = full_state(&eta, 0.0, 0.0);
+            let tau = law.torque(m, &s).clamp(-limit, limit);
+            let f = affine(m, &eta).force(tau);
+            let r = com_offset(m, &s);
+            let unsafe_ = !eta.iter().all(|v| v.is_finite())
+                || fallen(m, &s)
+                || r[1] < sf.min_com_height
+                || r[0].abs() > sf.max_com_offset
+                || f[1] < sf.min_normal_force
+                || f[0].abs() > sf.mu * f[1];
+            if unsafe_ {
+                return (k as Real * RECOVERY_STEP, Real::INFINITY);
+            }
+            eta = rk4_step(m, &eta, tau, RECOVERY_STEP);
+        }
+        (RECOVERY_HORIZON, balance_error(&full_state(&eta, 0.0, 0.0), law.q1d, law.q2d))
+    }
+
+    /// `plan` (torques per segment), then the layer without a search, simulated on the
+    /// full model `m` from `obs` (the ground deformation, which is not observed, taken as
+    /// zero) for the search's judging time; also returns the layer's own mean torque per
+    /// segment (the search's start).
+    fn simulate(
+        &self,
+        m: &Model,
+        obs: &State,
+        plan: &[Real],
+        period: Real,
+        limit: Real,
+    ) -> (Outcome, [Real; MAX_PLAN]) {
+        let cfg = self.search.unwrap_or_default();
+        let mut own = [0.0; MAX_PLAN];
+        let fell = |t| Outcome { fell_at: Some(t), error: Real::INFINITY };
+        let mut s0 = *obs;
+        s0[state::U] = 0.0;
+        let mut sys = System::new(*m);
+        if sys.set_state(&s0, 0).is_err() {
+            return (fell(0.0), own);
+        }
+        let sim = SimConfig::default();
+        let substeps = ((period / sim.dt).round() as usize).max(1);
+        let mut tail = Recovery { search: None, plan_len: 0, until_decision: 0.0, ..*self };
+        let per_segment = (cfg.segment / period).round().max(1.0);
+        let steps = (cfg.judge / period).round() as usize;
+        for k in 0..steps {
+            let s = *sys.state();
+            let law = tail.torque(m, &s, period, limit);
+            let seg = (k as Real / per_segment) as usize;
+            if seg < MAX_PLAN {
+                own[seg] += law / per_segment;
+            }
+            let tau = if seg < plan.len() { plan[seg].clamp(-limit, limit) } else { law };
+            sys.advance(&sim, tau, substeps);
+            if sys.diverged().is_some() || balance_lost(m, sys.state()) {
+                return (fell((k + 1) as Real * period), own);
+            }
+        }
+        let q = self.laws[0];
+        (Outcome { fell_at: None, error: balance_error(sys.state(), q.q1d, q.q2d) }, own)
+    }
+
+    /// The cross-entropy search ([`SearchConfig`]); installs the best plan found and
+    /// returns true if one does not fall within the judging time.
+    fn search_plan(&mut self, m: &Model, obs: &State, period: Real, limit: Real) -> bool {
+        let Some(cfg) = self.search else {
+            return false;
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(self.searches);
+        self.searches += 1;
+        let (layer, own) = self.simulate(m, obs, &[], period, limit);
+        let mut best: Option<(Outcome, Vec<Real>)> = None;
+        let elite = cfg.elite.clamp(1, cfg.candidates.max(1));
+        'horizons: for h in cfg.horizons.map(|h| h.clamp(1, MAX_PLAN)) {
+            let (mut mean, mut std) = (own[..h].to_vec(), vec![0.4 * limit; h]);
+            for _ in 0..cfg.rounds {
+                let mut scored: Vec<(Real, Vec<Real>)> = Vec::with_capacity(cfg.candidates);
+                for c in 0..cfg.candidates.max(1) {
+                    let plan: Vec<Real> = (0..h)
+                        .map(|k| {
+                            let z: Real = StandardNormal.sample(&mut rng);
+                            let dz = if c == 0 { 0.0 } else { std[k] * z };
+                            (mean[k] + dz).clamp(-limit, limit)
+                        })
+                        .collect();
+                    let (out, _) = self.simulate(m, obs, &plan, period, limit);
+                    let cost = out.cost(cfg.judge);
+                    if best.as_ref().is_none_or(|b| cost < b.0.cost(cfg.judge)) {
+                        best = Some((out, plan.clone()));
+                    }
+                    if out.fell_at.is_none() && out.error < cfg.accept {
+                        break 'horizons;
+                    }
+                    scored.push((cost, plan));
+                }
+                scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+                for k in 0..h {
+                    let xs = scored[..elite.min(scored.len())].iter().map(|(_, p)| p[k]);
+                    let n = elite.min(scored.len()) as Real;
+                    let mu = xs.clone().sum::<Real>() / n;
+                    let var = xs.map(|x| (x - mu).powi(2)).sum::<Real>() / n;
+                    mean[k] = mu;
+                    std[k] = var.sqrt().max(2.0);
+                }
+            }
+        }
+        match best {
+            Some((out, plan)) if out.fell_at.is_none() && out.cost(cfg.judge) < layer.cost(cfg.judge) => {
+                self.plan[..plan.len()].copy_from_slice(&plan);
+                self.plan_len = plan.len();
+                true
+            }
+            _ => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::balance::balanced_q1;
+    use crate::state;
+    use crate::system::{SimConfig, System};
+
+    /// Runs `law` (or the layer over it) for `seconds` at 250 Hz on the nominal robot
+    /// (µ 0.4, ±200 N m) from `s0`; returns the lowest CoM height and the final error.
+    fn run(s0: &State, gains: BalanceGains, layered: bool, seconds: Real) -> (Real, Real) {
+        let m = Model::new(crate::Params { mu: 0.4, ..Default::default() }).unwrap();
+        let mut sys = System::new(m);
+        sys.set_state(s0, 0).unwrap();
+        let mut rec = Recovery::new(&m, gains).unwrap();
+        let (period, limit) = (4e-3, 200.0);
+        let sim = SimConfig::default();
+        let sub = (period / sim.dt).round() as usize;
+        let mut lowest = Real::INFINITY;
+        for _ in 0..(seconds / period) as usize {
+            let s = *sys.state();
+            let tau = if layered { rec.torque(&m, &s, period, limit) } else { gains.torque(&m, &s) };
+            sys.advance(&sim, tau.clamp(-limit, limit), sub);
+            lowest = lowest.min(com_offset(&m, sys.state())[1]);
+        }
+        (lowest, balance_error(sys.state(), gains.q1d, gains.q2d))
+    }
+
+    /// A Balance start with joint rates of about 0.5 rad/s (episode 0 of the basin
+    /// study's ±0.5 rad/s cell): eq (13) folds the knee until the CoM is 0.27 m
+    /// high (the task's fall is 0.25 m), the layer recovers.
+    #[test]
+    fn recovers_where_eq13_folds() {
+        let m = Model::default();
+        let q2d = 0.571;
+        let gains = BalanceGains::new(&m, balanced_q1(&m, q2d), q2d).unwrap();
+        let s0 = state::at_rest(0.0, -m.resting_penetration(), 1.373, 0.599);
+        let mut s0 = s0;
+        s0[state::W1] = -0.03;
+        s0[state::W2] = 0.46;
+        let (low, _) = run(&s0, gains, false, 0.6);
+        assert!(low < 0.3, "eq (13) alone should fold: lowest CoM {low}");
+        let (low, err) = run(&s0, gains, true, 8.0);
+        // It keeps the CoM above the task's fall height (0.25 m), just above its own margin.
+        assert!(low > 0.29, "the layer should keep the CoM up: lowest {low}");
+        assert!(err < 1e-2, "and rebalance: error {err}");
+    }
+
+    /// A Balance episode with start rates of ±0.5 rad/s (seed 1001) where no pole spread
+    /// stays safe and the layer alone falls; its search finds torques that recover, and
+    /// the same episode run twice gives the same torques bit for bit.
+    #[test]
+    fn search_recovers_where_no_spread_does() {
+        use crate::task::episode::Env;
+        use crate::task::termination::Termination;
+        use crate::task::TaskConfig;
+        let m = Model::default();
+        let cfg = TaskConfig { velocity_perturbation: 0.5, ..TaskConfig::balance() };
+        let run = |search: bool| {
+            let mut env = Env::new(m, 0);
+            env.seed(1001);
+            env.reset(&cfg, &[]).unwrap();
+            let (q1d, q2d) = env.ep.q_target;
+            let mut rec = Recovery::new(&m, BalanceGains::new(&m, q1d, q2d).unwrap()).unwrap();
+            if !search {
+                rec.search = None;
+            }
+            let mut torques = vec![];
+            for _ in 0..cfg.max_steps() {
+                let s = *env.sys.state();
+                let tau = rec.torque(&m, &s, cfg.control_period, cfg.torque_limit);
+                torques.push(tau);
+                let out = env.step(&cfg, tau / cfg.torque_limit);
+                if out.termination.is_some() || out.truncated {
+                    return (
+                        out.termination == Some(Termination::Fell),
+                        env.ep.recovered_at.is_some(),
+                        rec.searches(),
+                        torques,
+                    );
+                }
+            }
+            (false, env.ep.recovered_at.is_some(), rec.searches(), torques)
+        };
+        let (fell, _, searches, _) = run(false);
+        assert!(fell && searches == 0, "without its search the layer should fall here");
+        let (fell, recovered, searches, torques) = run(true);
+        assert!(
+            !fell && recovered && searches > 0,
+            "fell {fell}, recovered {recovered}, {searches} searches"
+        );
+        assert_eq!(run(true).3, torques);
+    }
+
+    /// Near the target the layer is eq (13): the same law, so the same torques.
+    #[test]
+    fn hands_over_to_eq13_near_the_target() {
+        let m = Model::default();
+        let gains = BalanceGains::for_knee_angle(&m, -0.3).unwrap();
+        let mut rec = Recovery::new(&m, gains).unwrap();
+        let mut s = state::at_rest(0.0, -m.resting_penetration(), gains.q1d + 0.005, gains.q2d - 0.005);
+        s[state::W1] = 0.02;
+        for _ in 0..10 {
+            assert_eq!(rec.torque(&m, &s, 4e-3, 200.0), gains.torque(&m, &s));
+            assert_eq!(rec.spread(), 1.0);
+        }
+        assert_eq!(rec.searches(), 0);
+    }
+}
