@@ -196,6 +196,29 @@ def test_robust_sequence_snapshot_mid_identification_continues_bit_identically()
     assert twin.phases() == ctrl.phases() and twin.hops_queued() == ctrl.hops_queued()
 
 
+def test_robust_balance_snapshot_mid_recovery_continues_bit_identically() -> None:
+    # A start that eq (13) folds from (docs/model.md §5.6): the recovery layer's choice,
+    # its searched torques and the mass estimate travel with the snapshot, taken 0.1 s in.
+    from hopper_env import rest_state
+
+    s0 = rest_state(0.571)
+    s0[[2, 3, 6, 7]] = [1.373, 0.599, -0.03, 0.46]
+    sim = Simulator(1, Params(mu=0.4))
+    sim.set_state(s0[None])
+    ctrl = AnalyticController(1, control_period=4e-3, torque_limit=200.0, robust=True)
+    ctrl.set_balance(0.571)
+    for _ in range(25):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+    twin_sim, twin = pickle.loads(pickle.dumps(sim)), pickle.loads(pickle.dumps(ctrl))
+    for _ in range(1000):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+        twin_sim.step(twin.act(twin_sim.get_state(), twin_sim.in_contact), 16)
+    np.testing.assert_array_equal(twin_sim.get_state(), sim.get_state())
+    # It recovered (eq 13 alone lets the CoM fall below 0.25 m within 0.5 s).
+    q = sim.get_state()[0]
+    assert abs(q[3] - 0.571) < 0.02 and abs(q[6]) + abs(q[7]) < 0.05, q
+
+
 def test_one_env_snapshot_continues_in_another_sb3_env_as_the_original() -> None:
     from hopper_env.sb3 import HopperVecEnv
 

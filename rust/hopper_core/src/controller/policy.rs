@@ -162,6 +162,12 @@ impl AnalyticPolicy {
         }
         let mut p = AnalyticPolicy::new(modes.len().max(1), HopPlanner::shared(model, planner), config)?;
         for (i, m) in modes.iter().enumerate() {
+            if let Mode::Balance(_, Some(robust)) = m {
+                robust.1.validate().map_err(|e| Error::InvalidConfig {
+                    name: "snapshot",
+                    reason: format!("controller {i}: {e}"),
+                })?;
+            }
             if let Mode::Hop(plan, _, _, queue) = m {
                 // The current hop and every queued one: a reference without points
                 // would fail when its launch is reached.

@@ -25,7 +25,7 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::controller::balance::{balance_error, BalanceGains};
 use crate::controller::stance::{affine, full_state, rk4_step, stance_part};
 use crate::dynamics::com_offset;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::math::Real;
 use crate::measure::fallen;
 use crate::params::Model;
@@ -167,6 +167,40 @@ impl Recovery {
             searches: 0,
             hopeless: false,
         })
+    }
+
+    /// Checks what a snapshot could have corrupted: the choice and plan indices, and a
+    /// search whose budget is bounded ([`SearchConfig`]: segments of at most 1 s, at most
+    /// 100 rounds of 1,024 candidates judged over at most 10 s), so that no decoded layer
+    /// can index out of bounds or run a search without end.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |reason: String| Err(Error::InvalidConfig { name: "recovery layer", reason });
+        if self.current >= self.laws.len() || self.plan_len > MAX_PLAN {
+            return bad(format!(
+                "law {} of {}, plan of {} segments",
+                self.current,
+                self.laws.len(),
+                self.plan_len
+            ));
+        }
+        if !(self.plan_t.is_finite() && self.until_decision.is_finite()) {
+            return bad("non-finite plan or decision time".into());
+        }
+        if let Some(c) = self.search {
+            let ok = c.segment > 0.0
+                && c.segment <= 1.0
+                && c.judge > 0.0
+                && c.judge <= 10.0
+                && c.accept.is_finite()
+                && (1..=100).contains(&c.rounds)
+                && (1..=1024).contains(&c.candidates)
+                && (1..=c.candidates).contains(&c.elite)
+                && c.horizons.iter().all(|h| (1..=MAX_PLAN).contains(h));
+            if !ok {
+                return bad(format!("search settings out of range: {c:?}"));
+            }
+        }
+        Ok(())
     }
 
     /// The paper's law (the target's gains).
@@ -462,6 +496,24 @@ mod tests {
             "fell {fell}, recovered {recovered}, {searches} searches"
         );
         assert_eq!(run(true).3, torques);
+    }
+
+    /// A decoded layer is checked: the default one passes, an out-of-range choice or an
+    /// unbounded search does not.
+    #[test]
+    fn validate_rejects_what_a_corrupt_snapshot_could_hold() {
+        let m = Model::default();
+        let rec = Recovery::new(&m, BalanceGains::for_knee_angle(&m, 0.0).unwrap()).unwrap();
+        rec.validate().unwrap();
+        let e = Recovery { current: 9, ..rec }.validate().unwrap_err().to_string();
+        assert!(e.contains("law 9 of 4"), "{e}");
+        let e = Recovery { plan_len: MAX_PLAN + 1, ..rec }.validate().unwrap_err().to_string();
+        assert!(e.contains("plan of 17"), "{e}");
+        let endless = SearchConfig { rounds: usize::MAX, ..SearchConfig::default() };
+        let e = Recovery { search: Some(endless), ..rec }.validate().unwrap_err().to_string();
+        assert!(e.contains("search settings out of range"), "{e}");
+        let nan = SearchConfig { judge: Real::NAN, ..SearchConfig::default() };
+        assert!(Recovery { search: Some(nan), ..rec }.validate().is_err());
     }
 
     /// Near the target the layer is eq (13): the same law, so the same torques.
