@@ -162,10 +162,10 @@ impl AnalyticPolicy {
         }
         let mut p = AnalyticPolicy::new(modes.len().max(1), HopPlanner::shared(model, planner), config)?;
         for (i, m) in modes.iter().enumerate() {
-            if let Mode::Balance(_, Some(robust)) = m {
-                robust.1.validate().map_err(|e| Error::InvalidConfig {
-                    name: "snapshot",
-                    reason: format!("controller {i}: {e}"),
+            if let Mode::Balance(gains, Some(robust)) = m {
+                // A reset rebuilds the layer from the gains: they must give one.
+                Recovery::new(&model, *gains).and_then(|_| robust.1.validate()).map_err(|e| {
+                    Error::InvalidConfig { name: "snapshot", reason: format!("controller {i}: {e}") }
                 })?;
             }
             if let Mode::Hop(plan, _, _, queue) = m {
