@@ -24,11 +24,10 @@
 //! Run: `cargo run --release -p hopper_core --example push_recovery > docs/push_recovery.txt`
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
 use hopper_core::controller::balance::{balance_error, BalanceGains};
-use hopper_core::controller::recovery::Recovery;
+use hopper_core::controller::recovery::{cross_entropy, Recovery};
 use hopper_core::task::episode::Env;
 use hopper_core::task::termination::Termination;
 use hopper_core::task::TaskConfig;
@@ -150,41 +149,15 @@ fn episode(
 /// The cross-entropy search over `start_plan.len()` segments; returns the best outcome
 /// found (the search stops once one recovers).
 fn search(m: &Model, cfg: &TaskConfig, start: Start, start_plan: &[Real], seed: u64) -> Outcome {
-    let limit = cfg.torque_limit;
-    let segments = start_plan.len();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed * 64 + segments as u64);
-    let (mut mean, mut std) = (start_plan.to_vec(), vec![0.4 * limit; segments]);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed * 64 + start_plan.len() as u64);
     let mut best: Option<Outcome> = None;
-    for _ in 0..ROUNDS {
-        let mut scored: Vec<(Real, Vec<Real>)> = (0..CANDIDATES)
-            .map(|c| {
-                let plan: Vec<Real> = (0..segments)
-                    .map(|k| {
-                        let z: Real = StandardNormal.sample(&mut rng);
-                        // The first candidate is the mean itself.
-                        let dz = if c == 0 { 0.0 } else { std[k] * z };
-                        (mean[k] + dz).clamp(-limit, limit)
-                    })
-                    .collect();
-                let out = episode(m, cfg, start, Some(&plan), Law::Layer).0;
-                if best.is_none_or(|b| out.cost() < b.cost()) {
-                    best = Some(out);
-                }
-                (out.cost(), plan)
-            })
-            .collect();
-        if best.is_some_and(|b| b.recovered(cfg.balanced_tol)) {
-            break;
+    cross_entropy(&mut rng, start_plan, cfg.torque_limit, ROUNDS, CANDIDATES, ELITE, |plan| {
+        let out = episode(m, cfg, start, Some(plan), Law::Layer).0;
+        if best.is_none_or(|b| out.cost() < b.cost()) {
+            best = Some(out);
         }
-        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for k in 0..segments {
-            let xs: Vec<Real> = scored[..ELITE].iter().map(|(_, p)| p[k]).collect();
-            let mu = xs.iter().sum::<Real>() / ELITE as Real;
-            let var = xs.iter().map(|x| (x - mu).powi(2)).sum::<Real>() / ELITE as Real;
-            mean[k] = mu;
-            std[k] = var.sqrt().max(2.0);
-        }
-    }
+        (out.cost(), out.recovered(cfg.balanced_tol))
+    });
     best.expect("at least one candidate")
 }
 

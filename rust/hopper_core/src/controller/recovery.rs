@@ -13,8 +13,9 @@
 //! spread law out on the stance model for [`RECOVERY_HORIZON`], and uses the paper's
 //! law whenever its rollout keeps the robot safe ([`Safety`]), otherwise the law whose
 //! rollout stays safe longest (the one nearest balance among those safe throughout).
-//! Near the target the paper's law is always safe, so the layer hands over to it and
-//! the settling is eq (13)'s.
+//! When no law stays safe it searches for a short torque sequence on the full model
+//! ([`SearchConfig`], [`cross_entropy`]). Near the target the paper's law is always
+//! safe, so the layer hands over to it and the settling is eq (13)'s.
 
 use serde::{Deserialize, Serialize};
 
@@ -203,11 +204,6 @@ impl Recovery {
         Ok(())
     }
 
-    /// The paper's law (the target's gains).
-    pub fn target(&self) -> &BalanceGains {
-        &self.laws[0]
-    }
-
     /// Pole spread of the law in use (1: the paper's).
     pub fn spread(&self) -> Real {
         if self.current == 0 {
@@ -307,9 +303,9 @@ impl Recovery {
         (RECOVERY_HORIZON, balance_error(&full_state(&eta, 0.0, 0.0), law.q1d, law.q2d))
     }
 
-    /// `plan` (torques per segment), then the layer without a search, simulated on the
-    /// full model `m` from `obs` (the ground deformation, which is not observed, taken as
-    /// zero) for the search's judging time; also returns the layer's own mean torque per
+    /// `plan` (torques per segment of `cfg`), then the layer without a search, simulated
+    /// on the full model `m` from `obs` (the ground deformation, which is not observed,
+    /// taken as zero) for `cfg`'s judging time; also returns the layer's own mean torque per
     /// segment (the search's start).
     fn simulate(
         &self,
@@ -318,8 +314,8 @@ impl Recovery {
         plan: &[Real],
         period: Real,
         limit: Real,
+        cfg: &SearchConfig,
     ) -> (Outcome, [Real; MAX_PLAN]) {
-        let cfg = self.search.unwrap_or_default();
         let mut own = [0.0; MAX_PLAN];
         let fell = |t| Outcome { fell_at: Some(t), error: Real::INFINITY };
         let mut s0 = *obs;
@@ -350,48 +346,28 @@ impl Recovery {
         (Outcome { fell_at: None, error: balance_error(sys.state(), q.q1d, q.q2d) }, own)
     }
 
-    /// The cross-entropy search ([`SearchConfig`]); installs the best plan found and
-    /// returns true if one does not fall within the judging time.
+    /// The search ([`SearchConfig`], by [`cross_entropy`]); installs the best plan found
+    /// and returns true if one does not fall within the judging time.
     fn search_plan(&mut self, m: &Model, obs: &State, period: Real, limit: Real) -> bool {
         let Some(cfg) = self.search else {
             return false;
         };
         let mut rng = ChaCha8Rng::seed_from_u64(self.searches);
         self.searches += 1;
-        let (layer, own) = self.simulate(m, obs, &[], period, limit);
+        let (layer, own) = self.simulate(m, obs, &[], period, limit, &cfg);
         let mut best: Option<(Outcome, Vec<Real>)> = None;
-        let elite = cfg.elite.clamp(1, cfg.candidates.max(1));
-        'horizons: for h in cfg.horizons.map(|h| h.clamp(1, MAX_PLAN)) {
-            let (mut mean, mut std) = (own[..h].to_vec(), vec![0.4 * limit; h]);
-            for _ in 0..cfg.rounds {
-                let mut scored: Vec<(Real, Vec<Real>)> = Vec::with_capacity(cfg.candidates);
-                for c in 0..cfg.candidates.max(1) {
-                    let plan: Vec<Real> = (0..h)
-                        .map(|k| {
-                            let z: Real = StandardNormal.sample(&mut rng);
-                            let dz = if c == 0 { 0.0 } else { std[k] * z };
-                            (mean[k] + dz).clamp(-limit, limit)
-                        })
-                        .collect();
-                    let (out, _) = self.simulate(m, obs, &plan, period, limit);
+        for h in cfg.horizons.map(|h| h.clamp(1, MAX_PLAN)) {
+            let accepted =
+                cross_entropy(&mut rng, &own[..h], limit, cfg.rounds, cfg.candidates, cfg.elite, |plan| {
+                    let (out, _) = self.simulate(m, obs, plan, period, limit, &cfg);
                     let cost = out.cost(cfg.judge);
                     if best.as_ref().is_none_or(|b| cost < b.0.cost(cfg.judge)) {
-                        best = Some((out, plan.clone()));
+                        best = Some((out, plan.to_vec()));
                     }
-                    if out.fell_at.is_none() && out.error < cfg.accept {
-                        break 'horizons;
-                    }
-                    scored.push((cost, plan));
-                }
-                scored.sort_by(|a, b| a.0.total_cmp(&b.0));
-                for k in 0..h {
-                    let xs = scored[..elite.min(scored.len())].iter().map(|(_, p)| p[k]);
-                    let n = elite.min(scored.len()) as Real;
-                    let mu = xs.clone().sum::<Real>() / n;
-                    let var = xs.map(|x| (x - mu).powi(2)).sum::<Real>() / n;
-                    mean[k] = mu;
-                    std[k] = var.sqrt().max(2.0);
-                }
+                    (cost, out.fell_at.is_none() && out.error < cfg.accept)
+                });
+            if accepted {
+                break;
             }
         }
         match best {
@@ -403,6 +379,53 @@ impl Recovery {
             _ => false,
         }
     }
+}
+
+/// The cross-entropy method over piecewise-constant torque plans within `±limit`,
+/// started from the plan `start`: each of `rounds` rounds draws `candidates` plans
+/// from a Gaussian (the first is its mean; the spread starts at 0.4 `limit`), scores
+/// each with `score` (lower is better), and refits the Gaussian to the `elite` best
+/// (its spread kept at 2 N m or more). `score` also says whether a plan is good enough:
+/// the search then stops at once and returns true. The caller keeps what it needs of
+/// the plans it scored.
+pub fn cross_entropy(
+    rng: &mut ChaCha8Rng,
+    start: &[Real],
+    limit: Real,
+    rounds: usize,
+    candidates: usize,
+    elite: usize,
+    mut score: impl FnMut(&[Real]) -> (Real, bool),
+) -> bool {
+    let (candidates, h) = (candidates.max(1), start.len());
+    let elite = elite.clamp(1, candidates);
+    let (mut mean, mut std) = (start.to_vec(), vec![0.4 * limit; h]);
+    for _ in 0..rounds {
+        let mut scored: Vec<(Real, Vec<Real>)> = Vec::with_capacity(candidates);
+        for c in 0..candidates {
+            let plan: Vec<Real> = (0..h)
+                .map(|k| {
+                    let z: Real = StandardNormal.sample(rng);
+                    let dz = if c == 0 { 0.0 } else { std[k] * z };
+                    (mean[k] + dz).clamp(-limit, limit)
+                })
+                .collect();
+            let (cost, good) = score(&plan);
+            if good {
+                return true;
+            }
+            scored.push((cost, plan));
+        }
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for k in 0..h {
+            let xs = scored[..elite].iter().map(|(_, p)| p[k]);
+            let mu = xs.clone().sum::<Real>() / elite as Real;
+            let var = xs.map(|x| (x - mu).powi(2)).sum::<Real>() / elite as Real;
+            mean[k] = mu;
+            std[k] = var.sqrt().max(2.0);
+        }
+    }
+    false
 }
 
 #[cfg(test)]
