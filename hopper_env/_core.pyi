@@ -364,9 +364,12 @@ class AnalyticController:
         and scale their torques by it (balancing: from its own torques as it goes; each hop:
         0.3 s of torque dither and 1 s of balancing before the launch), balancing runs the
         recovery layer over eq (13) (gentler poles, or a searched torque sequence, while eq
-        (13) would fall), hops are planned to land also at friction µ 0.3 and 0.8, and the
-        flight's foot path is re-planned at lift-off. Sine tracking is the paper's either
-        way. False: the paper's controller.
+        (13) would fall), hops are planned to land also at friction µ 0.3 and 0.8, the
+        balancing before the launch tests the friction with two short torque pulses and
+        re-plans the hop (and the rest of a sequence) for the bracket found (µ < 0.25 or
+        0.25-0.35; the first act() after the tests may take seconds when that plan is not
+        cached yet), and the flight's foot path is re-planned at lift-off. Sine tracking is
+        the paper's either way. False: the paper's controller.
 
         Raises ValueError for num_systems < 1, a non-positive or non-finite period or limit, or a
         period that is not a multiple of the physics step `DEFAULT_DT`.

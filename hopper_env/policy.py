@@ -88,7 +88,8 @@ class AnalyticPolicy:
     scales its torques by it, balances with the recovery layer over eq (13) (gentler
     poles, or a searched torque sequence, while eq (13) would fall; docs/model.md §5.6),
     and hops are planned to land over friction µ 0.3–0.8 with the flight re-planned at
-    lift-off (about 6 s per plan).
+    lift-off (about 6 s per plan), re-planned for a lower friction bracket when the
+    friction test before the launch finds one.
     """
 
     def __init__(self, env: Any, *, landing_q2: float = 0.0, robust: bool = False) -> None:

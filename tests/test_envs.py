@@ -483,6 +483,26 @@ def test_robust_analytic_policy_hops_on_a_heavier_robot() -> None:
     assert AnalyticController(1, robust=True).robust and not AnalyticController(1).robust
 
 
+def test_robust_analytic_policy_probes_friction_and_lands_on_low_friction() -> None:
+    """Hop-v0 at µ = 0.2 (half the model's) with a robot 20 % heavier: the robust plan,
+    made for µ 0.3-0.8, falls after landing unless the controller probes the friction
+    before the launch and re-plans for the lowest bracket (docs/model.md §5.6); with the
+    probe the 0.3 m hop lands within 3 cm. Whole grid: docs/robust_study.txt."""
+    from hopper_env import AnalyticController
+
+    env = gym.make("hopper_env/Hop-v0", mu=0.2, mass_factor=1.2)
+    pol = AnalyticPolicy(env, robust=True)
+    obs, _ = env.reset(seed=0, options={"target": 0.3})
+    while True:
+        a, _ = pol.predict(obs)
+        obs, _, te, tr, info = env.step(a)
+        if te or tr:
+            break
+    assert info["success"] and not info["fell"], info
+    assert abs(info["hop_error"]) <= 0.03, info["hop_error"]
+    assert isinstance(AnalyticController(1, robust=True), AnalyticController)
+
+
 def test_analytic_policy_predict_signature() -> None:
     env = gym.make("hopper_env/Balance-v0")
     pol = AnalyticPolicy(env)

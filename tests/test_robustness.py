@@ -196,6 +196,23 @@ def test_robust_sequence_snapshot_mid_identification_continues_bit_identically()
     assert twin.phases() == ctrl.phases() and twin.hops_queued() == ctrl.hops_queued()
 
 
+def test_robust_hop_snapshot_mid_friction_probe_continues_bit_identically() -> None:
+    # Taken 0.7 s in, inside the first friction test on a µ = 0.2 robot: the probe's
+    # windows travel with the snapshot, and both controllers re-plan for the same bracket.
+    sim = Simulator(1, Params(mu=0.2))
+    sim.set_state(rest(1))
+    ctrl = AnalyticController(1, control_period=4e-3, torque_limit=200.0, robust=True)
+    ctrl.set_hop(0.3)
+    for _ in range(175):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+    twin_sim, twin = pickle.loads(pickle.dumps(sim)), pickle.loads(pickle.dumps(ctrl))
+    for _ in range(1500):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+        twin_sim.step(twin.act(twin_sim.get_state(), twin_sim.in_contact), 16)
+    np.testing.assert_array_equal(twin_sim.get_state(), sim.get_state())
+    assert twin.phases() == ctrl.phases()
+
+
 def test_robust_balance_snapshot_mid_recovery_continues_bit_identically() -> None:
     # A start that eq (13) folds from (docs/model.md §5.6): the recovery layer's choice,
     # its searched torques and the mass estimate travel with the snapshot, taken 0.1 s in.
@@ -252,7 +269,7 @@ def test_one_env_snapshot_continues_in_another_sb3_env_as_the_original() -> None
     np.testing.assert_array_equal(b._task.state(2), before[1])
 
 
-@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP5\x01\xff\xff", Simulator(2).get_snapshot()])
+@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP6\x01\xff\xff", Simulator(2).get_snapshot()])
 def test_bad_snapshots_are_refused_and_change_nothing(bad: bytes) -> None:
     sim = Simulator(3)
     before = sim.get_state()

@@ -33,7 +33,7 @@ fn main() {
         let run = RunConfig { control_period: 1.0 / rate, ..base };
         for (name, config, identify) in [
             ("paper", PlannerConfig { run, ..PlannerConfig::default() }, None),
-            ("robust", PlannerConfig::robust(run), Some(IdentifyConfig::default())),
+            ("robust", PlannerConfig::robust(run), Some(IdentifyConfig::robust())),
         ] {
             let planner = HopPlanner::shared(model, config);
             let pc =

@@ -298,7 +298,7 @@ fn robust_hop_lands_on_a_heavier_robot() {
         } else {
             PlannerConfig { run, ..PlannerConfig::default() }
         };
-        let identify = robust.then(IdentifyConfig::default);
+        let identify = robust.then(IdentifyConfig::robust);
         let pc =
             PolicyConfig { control_period: run.control_period, torque_limit: run.torque_limit, identify };
         let mut policy = AnalyticPolicy::new(1, HopPlanner::shared(nominal, config), pc).unwrap();
@@ -319,6 +319,54 @@ fn robust_hop_lands_on_a_heavier_robot() {
     let robust = hop(true);
     assert!(robust.success(), "{robust:?}");
     assert!((robust.hop_length() - 0.5).abs() <= HOP_TOLERANCE, "hop {}", robust.hop_length());
+}
+
+/// The robust hop on low friction: at µ = 0.2 with masses ×1.2 the 0.3 m hop planned
+/// on the controller's model (robust over µ 0.3 and 0.8) falls after landing; with the
+/// friction probe the controller finds the lowest bracket before the launch, re-plans
+/// for it and lands within 3 cm. At µ as planned the probe keeps the controller's plan.
+#[test]
+fn friction_probe_lands_the_short_hop_on_low_friction() {
+    use hopper_core::controller::adapt::IdentifyConfig;
+    use hopper_core::measure::HOP_TOLERANCE;
+    let run = RunConfig::for_task(&hopper_core::task::TaskConfig::hop());
+    let nominal = Model::default();
+    let planner = HopPlanner::shared(nominal, PlannerConfig::robust(run));
+    let hop = |identify: IdentifyConfig, mu: Real| {
+        let truth =
+            Model::new(hopper_core::Params { mu, ..hopper_core::Params::default() }.with_mass_factor(1.2))
+                .unwrap();
+        let pc = PolicyConfig {
+            control_period: run.control_period,
+            torque_limit: run.torque_limit,
+            identify: Some(identify),
+        };
+        let mut policy = AnalyticPolicy::new(1, planner.clone(), pc).unwrap();
+        policy.set_task(0, Task::Hop(HopRequest::upright(0.3))).unwrap();
+        let own = policy.plan(0).unwrap().clone();
+        let landing = StanceState::new(FRAC_PI_2, 0.0, 0.0, 0.0);
+        let h = run_hop_with(
+            &truth,
+            &rest_state(&truth, 0.0),
+            &run,
+            &landing,
+            own.plan.launch.duration() + 6.0,
+            &mut PolicySystem(&mut policy, 0),
+        );
+        let replanned = !Arc::ptr_eq(&own, policy.plan(0).unwrap());
+        (h, replanned)
+    };
+    let (without, replanned) = hop(IdentifyConfig::default(), 0.2);
+    assert!(without.fell && !replanned, "without the probe: {without:?}");
+    let (with, replanned) = hop(IdentifyConfig::robust(), 0.2);
+    assert!(replanned, "the probe did not re-plan at µ = 0.2");
+    assert!(with.success() && (with.hop_length() - 0.3).abs() <= HOP_TOLERANCE, "with the probe: {with:?}");
+    let (nominal_hop, replanned) = hop(IdentifyConfig::robust(), 0.4);
+    assert!(!replanned, "the probe re-planned at µ = 0.4");
+    assert!(
+        nominal_hop.success() && (nominal_hop.hop_length() - 0.3).abs() <= HOP_TOLERANCE,
+        "{nominal_hop:?}"
+    );
 }
 
 /// Three hops back to back at the Hop task's control rate and torque limit: each

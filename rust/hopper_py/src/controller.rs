@@ -124,7 +124,7 @@ impl PyAnalyticController {
     ) -> PyResult<Self> {
         let num_systems = num_systems.usize("num_systems", 1, MAX_BATCH)?;
         let planner = planner_for(params, control_period, torque_limit, robust)?;
-        let identify = robust.then(IdentifyConfig::default);
+        let identify = robust.then(IdentifyConfig::robust);
         let cfg = PolicyConfig { control_period, torque_limit, identify };
         let policy = AnalyticPolicy::new(num_systems, planner, cfg).map_err(to_py_err)?;
         Ok(PyAnalyticController { policy })

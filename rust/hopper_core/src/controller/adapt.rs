@@ -22,6 +22,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::controller::balance::BalanceGains;
+use crate::controller::friction::{self, FrictionProbe};
 use crate::controller::hop::{HopPlan, HopState, Phase};
 use crate::controller::limit_torque;
 use crate::dynamics::Trig;
@@ -111,6 +112,24 @@ pub struct IdentifyConfig {
     pub settle: Real,
     /// [`MassEstimate::prior`] [(N m s)²].
     pub prior: Real,
+    /// Test the friction in the balancing after the dither ([`FrictionProbe`]), so that
+    /// the policy can plan the hop for the friction bracket found (the robust
+    /// controller); needs a `settle` longer than [`friction::probe_time`].
+    #[serde(default)]
+    pub probe_friction: bool,
+}
+
+impl IdentifyConfig {
+    /// The robust controller's identification: [`Default`]'s, and the friction probe.
+    pub fn robust() -> IdentifyConfig {
+        IdentifyConfig { probe_friction: true, ..IdentifyConfig::default() }
+    }
+
+    /// Whether the friction probe runs: asked for, and it fits in the settle with a
+    /// tenth of a second to spare before the launch.
+    fn probes(&self) -> bool {
+        self.probe_friction && self.settle >= friction::probe_time() + 0.1
+    }
 }
 
 impl Default for IdentifyConfig {
@@ -119,7 +138,14 @@ impl Default for IdentifyConfig {
     /// controller 4); the unit test below identifies ×0.8 and ×1.2 within 1 % from a
     /// 0.4 s, 30 N m sine.
     fn default() -> Self {
-        IdentifyConfig { duration: 0.3, amplitude: 30.0, dither_period: 0.1, settle: 1.0, prior: 0.01 }
+        IdentifyConfig {
+            duration: 0.3,
+            amplitude: 30.0,
+            dither_period: 0.1,
+            settle: 1.0,
+            prior: 0.01,
+            probe_friction: false,
+        }
     }
 }
 
@@ -138,6 +164,8 @@ pub struct AdaptiveHop {
     last_tau: Real,
     /// The dither in it [N m]: the instrument.
     last_dither: Real,
+    /// The friction tests, if the identification runs them.
+    friction: Option<FrictionProbe>,
 }
 
 impl AdaptiveHop {
@@ -149,7 +177,24 @@ impl AdaptiveHop {
             t: 0.0,
             last_tau: 0.0,
             last_dither: 0.0,
+            friction: config.probes().then(FrictionProbe::default),
         }
+    }
+
+    /// The friction bracket found ([`FrictionProbe`]), the first time it is asked for
+    /// once the tests are done; `None` before, after, and without the probe.
+    pub fn take_friction_bracket(&mut self) -> Option<usize> {
+        self.friction.as_mut().and_then(FrictionProbe::take_bracket)
+    }
+
+    /// The friction bracket found, if the probe ran and is done.
+    pub fn friction_bracket(&self) -> Option<usize> {
+        self.friction.and_then(|p| p.bracket())
+    }
+
+    /// Checks what a decoded snapshot could hold.
+    pub fn validate(&self) -> bool {
+        self.friction.is_none_or(|p| p.validate())
     }
 
     /// The next hop of a sequence: the same estimate, no new identification.
@@ -182,7 +227,9 @@ impl AdaptiveHop {
         let tau = if identifying {
             f * plan.start.torque(m, obs) + self.last_dither
         } else if self.t < c.duration + c.settle {
-            f * plan.start.torque(m, obs)
+            let t_probe = self.t - c.duration - friction::PROBE_DELAY;
+            let probe = self.friction.as_mut().and_then(|p| p.torque(m, obs, t_probe));
+            f * probe.unwrap_or_else(|| plan.start.torque(m, obs))
         } else {
             if hs.phase == Phase::Balance {
                 hs.begin(obs);

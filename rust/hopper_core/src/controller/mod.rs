@@ -6,6 +6,7 @@ pub mod adapt;
 pub mod balance;
 pub mod evaluate;
 pub mod flight;
+pub mod friction;
 pub mod hop;
 pub mod launch;
 pub mod planner;

@@ -9,12 +9,14 @@ use std::sync::Arc;
 
 use crate::controller::adapt::{AdaptiveBalance, AdaptiveHop, IdentifyConfig};
 use crate::controller::balance::{balance_error, BalanceGains};
+use crate::controller::friction;
 use crate::controller::hop::{HopState, Phase};
-use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop};
+use crate::controller::planner::{HopPlanner, HopRequest, PlannedHop, PlannerConfig};
 use crate::controller::recovery::Recovery;
 use crate::controller::tracking::{sine_point, tracking_torque};
 use crate::error::{Error, Result};
 use crate::math::Real;
+use crate::measure::HOP_TOLERANCE;
 use crate::params::Model;
 use crate::state::State;
 
@@ -107,7 +109,7 @@ enum Mode {
     Balance(BalanceGains, Option<Box<(AdaptiveBalance, Recovery)>>),
     /// The current hop, its phase, its mass identification, and the hops still to
     /// come after it ([`AnalyticPolicy::set_hops`]).
-    Hop(Arc<PlannedHop>, HopState, Option<AdaptiveHop>, VecDeque<Arc<PlannedHop>>),
+    Hop(Arc<PlannedHop>, HopState, Option<Box<AdaptiveHop>>, VecDeque<Arc<PlannedHop>>),
     Sine {
         gains: BalanceGains,
         rho: Real,
@@ -127,6 +129,62 @@ fn robust_balance(
         .identify
         .map(|c| Ok(Box::new((AdaptiveBalance::new(c.prior), Recovery::new(m, gains)?))))
         .transpose()
+}
+
+/// Hop lengths are planned on a 1 cm grid (so that a stream of random targets costs at
+/// most one search per centimetre); the nearest plan's commanded foot path is shifted
+/// by the remainder, which moves the touchdown point by under 5 mm, well inside the
+/// landing band.
+fn plan_near(planner: &HopPlanner, req: HopRequest) -> Result<Arc<PlannedHop>> {
+    let grid = (req.length / HOP_GRID).round() * HOP_GRID;
+    let base = planner.plan(HopRequest { length: grid, ..req })?;
+    if (req.length - grid).abs() < 1e-12 {
+        return Ok(base);
+    }
+    let mut p = (*base).clone();
+    p.plan.path_length += req.length - grid;
+    p.request.length = req.length;
+    Ok(Arc::new(p))
+}
+
+/// The planner for friction bracket `b` ([`friction::BRACKETS`]) of a friction-robust
+/// `planner` (one with [`robust_mu`](crate::controller::planner::PlannerConfig::robust_mu)):
+/// its model with the bracket's friction, its settings with the bracket's robust set.
+/// `None` for the highest bracket (the planner itself) or a planner that is not robust.
+fn bracket_planner(planner: &HopPlanner, b: usize) -> Option<Arc<HopPlanner>> {
+    let bracket = friction::BRACKETS.get(b)?;
+    if planner.config().robust_mu.is_empty() {
+        return None;
+    }
+    let m = planner.model();
+    let model = Model::new(crate::params::Params { mu: bracket.plan_mu, ..m.params }).ok()?;
+    let config = PlannerConfig { robust_mu: bracket.robust_mu.to_vec(), ..planner.config().clone() };
+    Some(HopPlanner::shared(model, config))
+}
+
+/// A hop's plan and its queued ones re-planned for friction bracket `b`; a request
+/// whose bracket plan does not land within [`HOP_TOLERANCE`] of it on the bracket's own
+/// model keeps its plan.
+fn replan_for_bracket(
+    planner: &HopPlanner,
+    b: usize,
+    plan: &mut Arc<PlannedHop>,
+    queue: &mut VecDeque<Arc<PlannedHop>>,
+) {
+    let Some(p) = bracket_planner(planner, b) else {
+        return;
+    };
+    for hop in std::iter::once(plan).chain(queue.iter_mut()) {
+        match plan_near(&p, hop.request) {
+            Ok(new) if lands(&new) => *hop = new,
+            _ => {}
+        }
+    }
+}
+
+/// Whether a plan's own simulation landed within [`HOP_TOLERANCE`] of its request.
+fn lands(p: &PlannedHop) -> bool {
+    p.predicted.success() && (p.predicted.hop_length() - p.request.length).abs() <= HOP_TOLERANCE
 }
 
 /// One controller per system of a batch.
@@ -151,7 +209,6 @@ impl AnalyticPolicy {
     /// Controllers from [`snapshot`](Self::snapshot) bytes; they continue
     /// bit-identically. The planner is the shared one for that model and settings.
     pub fn from_snapshot(bytes: &[u8]) -> Result<AnalyticPolicy> {
-        use crate::controller::planner::PlannerConfig;
         let (model, config, planner, modes): (Model, PolicyConfig, PlannerConfig, Vec<Mode>) =
             crate::snapshot::decode(crate::snapshot::Kind::Controller, bytes)?;
         if Model::new(model.params)? != model {
@@ -167,6 +224,14 @@ impl AnalyticPolicy {
                 Recovery::new(&model, *gains).and_then(|_| robust.1.validate()).map_err(|e| {
                     Error::InvalidConfig { name: "snapshot", reason: format!("controller {i}: {e}") }
                 })?;
+            }
+            if let Mode::Hop(_, _, Some(a), _) = m {
+                if !a.validate() {
+                    return Err(Error::InvalidConfig {
+                        name: "snapshot",
+                        reason: format!("controller {i}: bad friction probe"),
+                    });
+                }
             }
             if let Mode::Hop(plan, _, _, queue) = m {
                 // The current hop and every queued one: a reference without points
@@ -263,25 +328,13 @@ impl AnalyticPolicy {
         Ok(())
     }
 
-    /// Hop lengths are planned on a 1 cm grid (so that a stream of random targets
-    /// costs at most one search per centimetre); the nearest plan's commanded foot
-    /// path is shifted by the remainder, which moves the touchdown point by under
-    /// 5 mm, well inside the landing band.
     fn plan_near(&self, req: HopRequest) -> Result<Arc<PlannedHop>> {
-        let grid = (req.length / HOP_GRID).round() * HOP_GRID;
-        let base = self.planner.plan(HopRequest { length: grid, ..req })?;
-        if (req.length - grid).abs() < 1e-12 {
-            return Ok(base);
-        }
-        let mut p = (*base).clone();
-        p.plan.path_length += req.length - grid;
-        p.request.length = req.length;
-        Ok(Arc::new(p))
+        plan_near(&self.planner, req)
     }
 
     /// A fresh identification for a new hop, if the policy adapts.
-    fn adaptive(&self) -> Option<AdaptiveHop> {
-        self.config.identify.map(AdaptiveHop::new)
+    fn adaptive(&self) -> Option<Box<AdaptiveHop>> {
+        self.config.identify.map(|c| Box::new(AdaptiveHop::new(c)))
     }
 
     /// Gives system `i` a sequence of hops, `lengths` back to back: the first from the
@@ -373,11 +426,19 @@ impl AnalyticPolicy {
                 if let Some(next) = if rested { queue.pop_front() } else { None } {
                     *plan = next;
                     *hs = HopState::default();
-                    *adaptive = adaptive.as_ref().map(AdaptiveHop::identified);
+                    *adaptive = adaptive.as_ref().map(|a| Box::new(a.identified()));
                 }
                 return match adaptive {
                     None => hs.act(m, &plan.plan, &s, contact, period, limit),
-                    Some(a) => a.act(m, &plan.plan, hs, &s, contact, period, limit),
+                    Some(a) => {
+                        let tau = a.act(m, &plan.plan, hs, &s, contact, period, limit);
+                        // The friction tests end before the launch: from the next period
+                        // on, the hop (and the rest of a sequence) runs the bracket's plans.
+                        if let Some(b) = a.take_friction_bracket() {
+                            replan_for_bracket(&self.planner, b, plan, queue);
+                        }
+                        tau
+                    }
                 };
             }
             Mode::Sine { gains, rho, omega, t } => {
