@@ -1,8 +1,10 @@
 //! The balance law's basin: Balance-task episodes (250 Hz, ±200 N m, 5 s, targets
 //! q2d ∈ [−1.2, 0.6]) with larger start rates and with pushes, for eq (13), the
-//! variants tried, and the recovery layer (`controller::recovery`), and on robots
-//! lighter or heavier than the model. The controller reads the true state (no sensor
-//! noise); `robust=True` is the mass estimate with the recovery layer.
+//! variants tried, and the recovery layer (`controller::recovery`), on robots lighter
+//! or heavier than the model, and under the comparison's sensor noise levels. The
+//! controller reads the true state, or in the noise columns the true state plus
+//! Gaussian noise on the angles and positions / the rates (seeded per episode);
+//! `robust=True` is the mass estimate with the recovery layer.
 //! A fall is the task's: fallen, or the CoM below 0.25 m or over 0.4 m from the foot.
 //!
 //! Run: `cargo run --release -p hopper_core --example balance_basin > docs/balance_basin.txt`
@@ -15,6 +17,9 @@ use hopper_core::task::episode::Env;
 use hopper_core::task::termination::{Termination, MAX_COM_OFFSET, MIN_COM_HEIGHT};
 use hopper_core::task::TaskConfig;
 use hopper_core::{Model, Real, State};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
 const EPISODES: usize = 200;
@@ -39,21 +44,27 @@ fn cone(m: &Model, s: &State, mu: Real, fmin: Real, limit: Real) -> Option<(Real
     (lo <= hi).then_some((lo, hi))
 }
 
+/// A column: name, start rates, pushes per second, mass factor of the robot, first
+/// seed, sensor noise on angles and positions / on rates.
+type Condition = (&'static str, Real, Real, Real, u64, (Real, Real));
+
 fn main() {
     let m = Model::default();
-    // (name, start rates, pushes per second, mass factor of the robot, first seed); the
-    // recovery layer's settings were chosen on seeds 1000…, the columns on seeds 5000…
-    // check them on episodes they were not chosen on.
-    let conditions: [(&str, Real, Real, Real, u64); 9] = [
-        ("start rates ±0.15 rad/s (the task's default)", 0.15, 0.0, 1.0, 1000),
-        ("start rates ±0.3 rad/s", 0.3, 0.0, 1.0, 1000),
-        ("start rates ±0.5 rad/s", 0.5, 0.0, 1.0, 1000),
-        ("start rates ±0.5 rad/s, seeds 5000…", 0.5, 0.0, 1.0, 5000),
-        ("pushes 0.5/s (2–6 N s)", 0.15, 0.5, 1.0, 1000),
-        ("pushes 0.5/s, seeds 5000…", 0.15, 0.5, 1.0, 5000),
-        ("pushes 1/s", 0.15, 1.0, 1.0, 1000),
-        ("masses ×0.8", 0.15, 0.0, 0.8, 1000),
-        ("masses ×1.2", 0.15, 0.0, 1.2, 1000),
+    // The recovery layer's settings were chosen on seeds 1000…, the columns on seeds
+    // 5000… check them on episodes they were not chosen on.
+    let conditions: [Condition; 12] = [
+        ("start rates ±0.15 rad/s (the task's default)", 0.15, 0.0, 1.0, 1000, (0.0, 0.0)),
+        ("start rates ±0.3 rad/s", 0.3, 0.0, 1.0, 1000, (0.0, 0.0)),
+        ("start rates ±0.5 rad/s", 0.5, 0.0, 1.0, 1000, (0.0, 0.0)),
+        ("start rates ±0.5 rad/s, seeds 5000…", 0.5, 0.0, 1.0, 5000, (0.0, 0.0)),
+        ("pushes 0.5/s (2–6 N s)", 0.15, 0.5, 1.0, 1000, (0.0, 0.0)),
+        ("pushes 0.5/s, seeds 5000…", 0.15, 0.5, 1.0, 5000, (0.0, 0.0)),
+        ("pushes 1/s", 0.15, 1.0, 1.0, 1000, (0.0, 0.0)),
+        ("masses ×0.8", 0.15, 0.0, 0.8, 1000, (0.0, 0.0)),
+        ("masses ×1.2", 0.15, 0.0, 1.2, 1000, (0.0, 0.0)),
+        ("sensor noise 0.002 / 0.02", 0.15, 0.0, 1.0, 1000, (0.002, 0.02)),
+        ("sensor noise 0.005 / 0.05", 0.15, 0.0, 1.0, 1000, (0.005, 0.05)),
+        ("sensor noise 0.01 / 0.1", 0.15, 0.0, 1.0, 1000, (0.01, 0.1)),
     ];
     // (name, pole spread, friction cone kept inside (None: not limited), mass-adaptive,
     // recovery layer: none, without its search, with it)
@@ -77,7 +88,7 @@ fn main() {
     println!("\n|---|{}", "---|".repeat(conditions.len()));
     for (law, spread, mu_cone, adaptive, layered) in laws {
         print!("| {law} |");
-        for (_, vel, push, mass, seed0) in conditions {
+        for (_, vel, push, mass, seed0, (noise_pos, noise_vel)) in conditions {
             let cfg = TaskConfig {
                 velocity_perturbation: vel,
                 push_rate: push,
@@ -101,10 +112,19 @@ fn main() {
                         r.search = r.search.filter(|_| layered == 2);
                         r
                     });
+                    let mut rng = ChaCha8Rng::seed_from_u64(seed0 + k as u64);
                     for _ in 0..cfg.max_steps() {
-                        let s = *env.sys.state();
+                        let truth = *env.sys.state();
                         let c = env.sys.contact();
-                        slipped |= !c.in_contact || (s[hopper_core::state::X] - env.ep.x_start).abs() > 5e-3;
+                        slipped |=
+                            !c.in_contact || (truth[hopper_core::state::X] - env.ep.x_start).abs() > 5e-3;
+                        let mut s = truth;
+                        if noise_pos > 0.0 {
+                            for i in 0..8 {
+                                let z: Real = StandardNormal.sample(&mut rng);
+                                s[i] += if i < 4 { noise_pos } else { noise_vel } * z;
+                            }
+                        }
                         let period = cfg.control_period;
                         let mut law = |limit| match &mut recovery {
                             Some(r) => r.torque(&m, &s, period, limit),
