@@ -52,16 +52,30 @@ pub const RECOVERY_STEP: Real = 4e-3;
 /// 0.01/0.1, without it in 0, 1, 1 and 1, eq (13) in 1, 1, 1 and 1; the jitter is
 /// about 1.4× the angle noise, below 1e-4 rad without noise.
 pub const SEARCH_JITTER_LIMIT: Real = 1e-3;
+/// Control period [`SEARCH_JITTER_LIMIT`] is set for \[s\]; at longer periods the limit
+/// grows with the period cubed, as the jitter of a smooth motion does (measured, uncommitted probe: at 50 Hz the clean jitter of a
+/// recovering robot passes 1 mrad; the layer with the mass estimate fell in 43 of 100
+/// Balance episodes with the limit unscaled, 13 scaled with the square, 2 with the
+/// cube, as with no limit at all).
+const JITTER_REFERENCE_PERIOD: Real = 4e-3;
+
+/// The jitter limit at control period `period` \[rad\].
+pub fn search_jitter_limit(period: Real) -> Real {
+    SEARCH_JITTER_LIMIT * (period / JITTER_REFERENCE_PERIOD).powi(3).max(1.0)
+}
+
 /// Time constant of the jitter's running mean \[s\].
 const JITTER_TIME: Real = 0.5;
-/// Periods the jitter is measured over before the layer may search.
-const JITTER_SAMPLES: Real = 4.0;
+/// Periods the jitter is measured over before the layer may search (one: a noisy
+/// sensor's first error already reaches the limit, see [`AngleJitter::observe`]); so
+/// no search runs from the first observation.
+const JITTER_SAMPLES: Real = 1.0;
 
 /// The RMS of what the observed joint angles do that their observed rates do not
 /// explain: `q(t+Δt) − q(t) − Δt (q̇(t) + q̇(t+Δt)) / 2`, which is `O(Δt³)` for a
-/// smooth motion (under 1e-4 rad where the torque jumps) and `√2` times the angle noise for a noisy sensor. A push (a jump
-/// in the rates) makes one period's error up to `Δt Δq̇ / 2`, of the order of the
-/// noise the limit is set for; each period's share is therefore capped.
+/// smooth motion (under 1e-4 rad at 250 Hz where the torque jumps) and `√2` times the
+/// angle noise for a noisy sensor. A push (a jump in the rates) makes one period's
+/// error up to `Δt Δq̇ / 2`; each period's share is therefore capped.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct AngleJitter {
     /// `(q1, q2, q̇1, q̇2)` at the last observation.
@@ -80,9 +94,9 @@ impl AngleJitter {
             let e = |i: usize| now[i] - l[i] - 0.5 * period * (now[i + 2] + l[i + 2]);
             // One period's error counts at most 4× the mean square so far plus the
             // limit's square: a push (one large error) does not look like a noisy
-            // sensor, while a noisy one passes the limit within two periods.
-            let sq = (0.5 * (e(0).powi(2) + e(1).powi(2)))
-                .min(4.0 * self.mean_sq + SEARCH_JITTER_LIMIT * SEARCH_JITTER_LIMIT);
+            // sensor, while a noisy one passes the limit at its first error.
+            let limit = search_jitter_limit(period);
+            let sq = (0.5 * (e(0).powi(2) + e(1).powi(2))).min(4.0 * self.mean_sq + limit * limit);
             if sq.is_finite() {
                 self.samples += 1.0;
                 let w = (1.0 / self.samples).max(period / JITTER_TIME);
@@ -304,6 +318,10 @@ impl Recovery {
     /// torques are scaled by one).
     pub fn torque(&mut self, m: &Model, obs: &State, period: Real, limit: Real) -> Real {
         self.jitter.update(obs, period);
+        self.choose_torque(m, obs, period, limit)
+    }
+
+    fn choose_torque(&mut self, m: &Model, obs: &State, period: Real, limit: Real) -> Real {
         if self.searching() {
             let k = ((self.plan_t / self.segment() + 1e-9) as usize).min(self.plan_len - 1);
             self.plan_t += period;
@@ -318,11 +336,11 @@ impl Recovery {
             } else if self.search.is_some()
                 && !self.hopeless
                 && self.jitter.settled()
-                && self.jitter.rms() < SEARCH_JITTER_LIMIT
+                && self.jitter.rms() < search_jitter_limit(period)
             {
                 if self.search_plan(m, obs, period, limit) {
                     self.plan_t = 0.0;
-                    return self.torque(m, obs, period, limit);
+                    return self.choose_torque(m, obs, period, limit);
                 }
                 self.hopeless = true;
             }
@@ -633,7 +651,7 @@ mod tests {
         let expected = 0.002 * std::f64::consts::SQRT_2;
         assert!((noisy - expected).abs() < 0.2 * expected, "noisy: jitter {noisy}");
         assert_eq!(searches, 0);
-        // A push: the rates jump by 5 rad/s between two clean observations.
+        // A push: the knee rate jumps by 5 rad/s between two clean observations.
         let mut j = AngleJitter::default();
         let mut s = State::zeros();
         for k in 0..100 {
