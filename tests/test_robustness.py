@@ -178,6 +178,22 @@ def test_simulator_controller_and_task_batch_snapshots_continue_bit_identically(
         np.testing.assert_array_equal(b.reward, b2.reward)
 
 
+def run_twins(
+    sim: Simulator, ctrl: AnalyticController, before: int, after: int
+) -> tuple[Simulator, AnalyticController]:
+    """Runs `ctrl` on `sim` for `before` control periods (4 ms, 16 physics steps), pickles
+    both, runs original and copy side by side for `after` more, and checks that they
+    ended bit-identically; returns the copy (simulator, controller)."""
+    for _ in range(before):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+    twin_sim, twin = pickle.loads(pickle.dumps(sim)), pickle.loads(pickle.dumps(ctrl))
+    for _ in range(after):
+        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
+        twin_sim.step(twin.act(twin_sim.get_state(), twin_sim.in_contact), 16)
+    np.testing.assert_array_equal(twin_sim.get_state(), sim.get_state())
+    return twin_sim, twin
+
+
 def test_robust_sequence_snapshot_mid_identification_continues_bit_identically() -> None:
     # Taken 0.2 s in, inside the mass-identification dither: the estimate, the dither's
     # clock and the queued hops travel with the snapshot.
@@ -187,12 +203,9 @@ def test_robust_sequence_snapshot_mid_identification_continues_bit_identically()
     ctrl.set_hops([0.4, 0.3])
     for _ in range(50):
         sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
-    twin_sim, twin = pickle.loads(pickle.dumps(sim)), pickle.loads(pickle.dumps(ctrl))
+    twin = pickle.loads(pickle.dumps(ctrl))
     assert twin.robust and twin.hops_queued() == [1]
-    for _ in range(1500):
-        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
-        twin_sim.step(twin.act(twin_sim.get_state(), twin_sim.in_contact), 16)
-    np.testing.assert_array_equal(twin_sim.get_state(), sim.get_state())
+    _, twin = run_twins(sim, ctrl, 0, 1500)
     assert twin.phases() == ctrl.phases() and twin.hops_queued() == ctrl.hops_queued()
 
 
@@ -203,13 +216,7 @@ def test_robust_hop_snapshot_mid_friction_probe_continues_bit_identically() -> N
     sim.set_state(rest(1))
     ctrl = AnalyticController(1, control_period=4e-3, torque_limit=200.0, robust=True)
     ctrl.set_hop(0.3)
-    for _ in range(175):
-        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
-    twin_sim, twin = pickle.loads(pickle.dumps(sim)), pickle.loads(pickle.dumps(ctrl))
-    for _ in range(1500):
-        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
-        twin_sim.step(twin.act(twin_sim.get_state(), twin_sim.in_contact), 16)
-    np.testing.assert_array_equal(twin_sim.get_state(), sim.get_state())
+    _, twin = run_twins(sim, ctrl, 175, 1500)
     assert twin.phases() == ctrl.phases()
 
 
@@ -224,13 +231,7 @@ def test_robust_balance_snapshot_mid_recovery_continues_bit_identically() -> Non
     sim.set_state(s0[None])
     ctrl = AnalyticController(1, control_period=4e-3, torque_limit=200.0, robust=True)
     ctrl.set_balance(0.571)
-    for _ in range(25):
-        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
-    twin_sim, twin = pickle.loads(pickle.dumps(sim)), pickle.loads(pickle.dumps(ctrl))
-    for _ in range(1000):
-        sim.step(ctrl.act(sim.get_state(), sim.in_contact), 16)
-        twin_sim.step(twin.act(twin_sim.get_state(), twin_sim.in_contact), 16)
-    np.testing.assert_array_equal(twin_sim.get_state(), sim.get_state())
+    run_twins(sim, ctrl, 25, 1000)
     # It recovered (eq 13 alone lets the CoM fall below 0.25 m within 0.5 s).
     q = sim.get_state()[0]
     assert abs(q[3] - 0.571) < 0.02 and abs(q[6]) + abs(q[7]) < 0.05, q
