@@ -82,8 +82,10 @@ struct Moments {
 
 impl Moments {
     fn add(&mut self, x: Real) {
-        // Relative to nothing in particular: the foot stays within a metre of its start,
-        // so the sums lose no precision that matters at a tenth of a millimetre.
+        // Raw positions: within metres of the origin the variance below loses nothing
+        // that matters at a tenth of a millimetre; thousands of metres out its rounding
+        // grows to a fraction of a millimetre, which only raises the slip threshold
+        // (the probe then errs towards the highest bracket, the controller's own plan).
         self.n += 1.0;
         self.sum += x;
         self.sum_sq += x * x;
