@@ -205,11 +205,6 @@ impl AdaptiveHop {
         self.friction.as_mut().and_then(FrictionProbe::take_bracket)
     }
 
-    /// The friction bracket found, if the probe ran and is done.
-    pub fn friction_bracket(&self) -> Option<usize> {
-        self.friction.and_then(|p| p.bracket())
-    }
-
     /// Checks what a decoded snapshot could hold.
     pub fn validate(&self) -> bool {
         self.friction.is_none_or(|p| p.validate())
