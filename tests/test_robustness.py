@@ -270,7 +270,7 @@ def test_one_env_snapshot_continues_in_another_sb3_env_as_the_original() -> None
     np.testing.assert_array_equal(b._task.state(2), before[1])
 
 
-@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP6\x01\xff\xff", Simulator(2).get_snapshot()])
+@pytest.mark.parametrize("bad", [b"", b"garbage", b"HOPSNAP7\x01\xff\xff", Simulator(2).get_snapshot()])
 def test_bad_snapshots_are_refused_and_change_nothing(bad: bytes) -> None:
     sim = Simulator(3)
     before = sim.get_state()

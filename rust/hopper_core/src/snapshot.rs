@@ -9,8 +9,9 @@ use crate::error::{Error, Result};
 
 /// First bytes of every snapshot, with the format version (2: the task's env version
 /// and the controllers' mass identification; 3: the Hop episode's landed error; 4: the
-/// task's mass factor as a range; 5: the robust balance's recovery layer).
-const MAGIC: &[u8; 8] = b"HOPSNAP6";
+/// task's mass factor as a range; 5: the robust balance's recovery layer; 6: the robust
+/// hop's friction probe; 7: the recovery layer's search retry time).
+const MAGIC: &[u8; 8] = b"HOPSNAP7";
 
 /// What a snapshot holds; a snapshot of one kind is refused by the others.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

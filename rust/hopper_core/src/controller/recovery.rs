@@ -161,6 +161,14 @@ pub struct SearchConfig {
     /// A candidate that has not fallen and is balanced within this at `judge` is taken
     /// at once.
     pub accept: Real,
+    /// After a search that installs no plan (none beats the layer's own torques), how
+    /// long the layer waits before it searches again while no law is safe \[s\]: a push
+    /// may come in the meantime, and the state the search judged is then gone.
+    /// Measured on the basin study's pushes at 0.5/s (uncommitted probe, `robust=True`,
+    /// falls in 200 episodes, seeds 1000… / 5000…): never again until some law is safe
+    /// (the layer before) 15 / 7; 0.2 s 12 / 7; 0.1 s 9 / 9; 0.06 s 10 / 7; 0.04 s 8 / 5;
+    /// at every decision (0.02 s) 9 / 5, the study then taking 76 s against 64 s.
+    pub retry: Real,
 }
 
 /// Most segments a searched plan has.
@@ -176,6 +184,7 @@ impl Default for SearchConfig {
             elite: 8,
             judge: 3.0,
             accept: 0.05,
+            retry: 0.04,
         }
     }
 }
@@ -217,8 +226,9 @@ pub struct Recovery {
     plan_t: Real,
     /// Searches run so far (each seeds its own random stream).
     searches: u64,
-    /// The last search found nothing: no new one until some law is safe again.
-    hopeless: bool,
+    /// Time until a search may run again after one that installed no plan \[s\]
+    /// ([`SearchConfig::retry`]; a law found safe clears it).
+    retry_in: Real,
     /// The observations' jitter: no search above [`SEARCH_JITTER_LIMIT`].
     jitter: AngleJitter,
 }
@@ -241,7 +251,7 @@ impl Recovery {
             plan_len: 0,
             plan_t: 0.0,
             searches: 0,
-            hopeless: false,
+            retry_in: 0.0,
             jitter: AngleJitter::default(),
         })
     }
@@ -260,8 +270,8 @@ impl Recovery {
                 self.plan_len
             ));
         }
-        if !(self.plan_t.is_finite() && self.until_decision.is_finite()) {
-            return bad("non-finite plan or decision time".into());
+        if !(self.plan_t.is_finite() && self.until_decision.is_finite() && self.retry_in.is_finite()) {
+            return bad("non-finite plan, decision or retry time".into());
         }
         if !(self.jitter.mean_sq.is_finite() && self.jitter.samples.is_finite()) {
             return bad("non-finite jitter".into());
@@ -272,6 +282,7 @@ impl Recovery {
                 && c.judge > 0.0
                 && c.judge <= 10.0
                 && c.accept.is_finite()
+                && (0.0..=1e9).contains(&c.retry)
                 && (1..=100).contains(&c.rounds)
                 && (1..=1024).contains(&c.candidates)
                 && (1..=c.candidates).contains(&c.elite)
@@ -332,9 +343,9 @@ impl Recovery {
             self.current = choice;
             self.until_decision = RECOVERY_DECISION_PERIOD;
             if safe {
-                self.hopeless = false;
+                self.retry_in = 0.0;
             } else if self.search.is_some()
-                && !self.hopeless
+                && self.retry_in <= 1e-12
                 && self.jitter.settled()
                 && self.jitter.rms() < search_jitter_limit(period)
             {
@@ -342,10 +353,11 @@ impl Recovery {
                     self.plan_t = 0.0;
                     return self.choose_torque(m, obs, period, limit);
                 }
-                self.hopeless = true;
+                self.retry_in = self.search.map_or(0.0, |c| c.retry);
             }
         }
         self.until_decision -= period;
+        self.retry_in = (self.retry_in - period).max(0.0);
         self.laws[self.current].torque(m, obs).clamp(-limit, limit)
     }
 
@@ -614,6 +626,45 @@ mod tests {
         assert_eq!(run(true).3, torques);
     }
 
+    /// A Balance episode under pushes at 0.5/s (the basin study's seed 1013) with
+    /// `robust=True`'s controller: a push at 1.28 s leaves no law safe and the search
+    /// finds nothing better than the layer; a second push 0.1 s later finds the layer
+    /// still without a safe law. Waiting for a safe law before searching again, the
+    /// robot falls; searching again after [`SearchConfig::retry`], it does not.
+    #[test]
+    fn searches_again_after_a_push() {
+        use crate::controller::adapt::{AdaptiveBalance, IdentifyConfig};
+        use crate::task::episode::Env;
+        use crate::task::termination::Termination;
+        use crate::task::TaskConfig;
+        let m = Model::default();
+        let cfg = TaskConfig { velocity_perturbation: 0.15, push_rate: 0.5, ..TaskConfig::balance() };
+        let fell = |retry: Real| {
+            let mut env = Env::new(m, 0);
+            env.seed(1013);
+            env.reset(&cfg, &[]).unwrap();
+            let (q1d, q2d) = env.ep.q_target;
+            let mut rec = Recovery::new(&m, BalanceGains::new(&m, q1d, q2d).unwrap()).unwrap();
+            rec.search = rec.search.map(|c| SearchConfig { retry, ..c });
+            let mut estimate = AdaptiveBalance::new(IdentifyConfig::default().prior);
+            let period = cfg.control_period;
+            for _ in 0..cfg.max_steps() {
+                let s = *env.sys.state();
+                let tau =
+                    estimate.act_with(&m, &s, period, cfg.torque_limit, |l| rec.torque(&m, &s, period, l));
+                let out = env.step(&cfg, tau / cfg.torque_limit);
+                if out.termination.is_some() || out.truncated {
+                    return (out.termination == Some(Termination::Fell), rec.searches());
+                }
+            }
+            (false, rec.searches())
+        };
+        let (never, searches_never) = fell(1e9);
+        let (retried, searches_retried) = fell(SearchConfig::default().retry);
+        assert!(never, "without retrying the robot should fall ({searches_never} searches)");
+        assert!(!retried && searches_retried > searches_never, "fell {retried}, {searches_retried} searches");
+    }
+
     /// The jitter of clean observations of a balancing robot is that of the physics
     /// (below 1e-4 rad), of noisy ones √2 times the angle noise; under noise the layer
     /// runs no search, where from clean observations of the same start it does.
@@ -680,6 +731,10 @@ mod tests {
         assert!(e.contains("search settings out of range"), "{e}");
         let nan = SearchConfig { judge: Real::NAN, ..SearchConfig::default() };
         assert!(Recovery { search: Some(nan), ..rec }.validate().is_err());
+        let nan = SearchConfig { retry: Real::NAN, ..SearchConfig::default() };
+        assert!(Recovery { search: Some(nan), ..rec }.validate().is_err());
+        let e = Recovery { retry_in: Real::INFINITY, ..rec }.validate().unwrap_err().to_string();
+        assert!(e.contains("non-finite plan, decision or retry time"), "{e}");
     }
 
     /// Near the target the layer is eq (13): the same law, so the same torques.
