@@ -8,7 +8,7 @@
 //!   1000…), the basin study's hardest start cell, where the recovery layer still falls;
 //! * Poisson pushes: the basin study's pushes at 0.5/s (seeds 1000… and 5000…), where
 //!   the robust controller (`robust=True`: mass estimate, layer and online search)
-//!   falls, resumed from the state just after the last push before the fall, with the
+//!   falls, resumed one control period after the last push before the fall, with the
 //!   rest of the episode's pushes as they came.
 //!
 //! Each is run for 5 s with the paper's balance law (eq 13), with the recovery layer
@@ -330,7 +330,7 @@ fn poisson(m: &Model) {
     let cfg = TaskConfig { velocity_perturbation: 0.15, push_rate: POISSON_RATE, ..TaskConfig::balance() };
     let tol = cfg.balanced_tol;
     println!("\n## Pushes at {POISSON_RATE}/s (the basin study's, start rates ±0.15 rad/s)\n");
-    println!("{POISSON_EPISODES} episodes per seed set with the robust controller (`robust=True`: mass estimate, recovery layer with its online search); for each fall, resumed from the state just after the last push before it, with the episode's later pushes as they came, and run to 5 s or {RESUMED_JUDGE} s after that push if later (no push after 5 s): the spreads-only layer, and the offline search then that layer (horizons capped at the time left). `ok` = not fallen and within {tol} of balance at the end; `stand` = not fallen but off balance by more.\n");
+    println!("{POISSON_EPISODES} episodes per seed set with the robust controller (`robust=True`: mass estimate, recovery layer with its online search); for each fall, resumed one control period after the last push before it (the first state the controller saw it in), with the episode's later pushes as they came, and run to 5 s or {RESUMED_JUDGE} s after that push if later (no push after 5 s): the spreads-only layer, and the offline search then that layer (horizons capped at the time left). `ok` = not fallen and within {tol} of balance at the end; `stand` = not fallen but off balance by more.\n");
     println!("| seeds | falls | resumed with the layer: recovered / standing | offline search: recovered / standing | episode: last push → fall [s]; resumed: layer / search |\n|---|---|---|---|---|");
     for seed0 in POISSON_SEEDS {
         let falls: Vec<(usize, Real, Real, [Outcome; 4])> = (0..POISSON_EPISODES)
