@@ -47,7 +47,6 @@ pub struct MassEstimate {
     /// `Σ z U` [(N m s)²].
     suu: Real,
     /// `Σ (z U)²` [(N m s)⁴]: how far `Σ z U` could have got by chance.
-    #[serde(default)]
     szu2: Real,
     /// `(p2, w)` at the previous observation.
     last: Option<(Real, Real)>,

@@ -53,10 +53,10 @@ pub const RECOVERY_STEP: Real = 4e-3;
 /// about 1.4× the angle noise, below 1e-4 rad without noise.
 pub const SEARCH_JITTER_LIMIT: Real = 1e-3;
 /// Control period [`SEARCH_JITTER_LIMIT`] is set for \[s\]; at longer periods the limit
-/// grows with the period cubed, as the jitter of a smooth motion does (measured, uncommitted probe: at 50 Hz the clean jitter of a
-/// recovering robot passes 1 mrad; the layer with the mass estimate fell in 43 of 100
-/// Balance episodes with the limit unscaled, 13 scaled with the square, 2 with the
-/// cube, as with no limit at all).
+/// grows with the period cubed, as the jitter of a smooth motion does (measured,
+/// uncommitted probe: at 50 Hz the clean jitter of a recovering robot passes 1 mrad;
+/// the layer with the mass estimate fell in 43 of 100 Balance episodes with the limit
+/// unscaled, 13 scaled with the square, 2 with the cube, as with no limit at all).
 const JITTER_REFERENCE_PERIOD: Real = 4e-3;
 
 /// The jitter limit at control period `period` \[rad\].
@@ -67,7 +67,7 @@ pub fn search_jitter_limit(period: Real) -> Real {
 /// Time constant of the jitter's running mean \[s\].
 const JITTER_TIME: Real = 0.5;
 /// Periods the jitter is measured over before the layer may search (one: a noisy
-/// sensor's first error already reaches the limit, see [`AngleJitter::observe`]); so
+/// sensor's first error already reaches the limit, see [`AngleJitter::update`]); so
 /// no search runs from the first observation.
 const JITTER_SAMPLES: Real = 1.0;
 
@@ -334,7 +334,8 @@ impl Recovery {
 
     fn choose_torque(&mut self, m: &Model, obs: &State, period: Real, limit: Real) -> Real {
         if self.searching() {
-            let k = ((self.plan_t / self.segment() + 1e-9) as usize).min(self.plan_len - 1);
+            // saturating: a decoded plan time below zero makes `searching()` true with no plan.
+            let k = ((self.plan_t / self.segment() + 1e-9) as usize).min(self.plan_len.saturating_sub(1));
             self.plan_t += period;
             return self.plan[k].clamp(-limit, limit);
         }
@@ -560,6 +561,21 @@ mod tests {
         (lowest, balance_error(sys.state(), gains.q1d, gains.q2d))
     }
 
+    /// The Balance episode with seed `seed` of `cfg`, reset, and the recovery layer for
+    /// its target.
+    fn episode_with_layer(
+        m: &Model,
+        cfg: &crate::task::TaskConfig,
+        seed: u64,
+    ) -> (crate::task::episode::Env, Recovery) {
+        let mut env = crate::task::episode::Env::new(*m, 0);
+        env.seed(seed);
+        env.reset(cfg, &[]).unwrap();
+        let (q1d, q2d) = env.ep.q_target;
+        let rec = Recovery::new(m, BalanceGains::new(m, q1d, q2d).unwrap()).unwrap();
+        (env, rec)
+    }
+
     /// A Balance start with joint rates of about 0.5 rad/s (episode 0 of the basin
     /// study's ±0.5 rad/s cell): eq (13) folds the knee until the CoM is 0.27 m
     /// high (the task's fall is 0.25 m), the layer recovers.
@@ -585,17 +601,12 @@ mod tests {
     /// the same episode run twice gives the same torques bit for bit.
     #[test]
     fn search_recovers_where_no_spread_does() {
-        use crate::task::episode::Env;
         use crate::task::termination::Termination;
         use crate::task::TaskConfig;
         let m = Model::default();
         let cfg = TaskConfig { velocity_perturbation: 0.5, ..TaskConfig::balance() };
         let run = |search: bool| {
-            let mut env = Env::new(m, 0);
-            env.seed(1001);
-            env.reset(&cfg, &[]).unwrap();
-            let (q1d, q2d) = env.ep.q_target;
-            let mut rec = Recovery::new(&m, BalanceGains::new(&m, q1d, q2d).unwrap()).unwrap();
+            let (mut env, mut rec) = episode_with_layer(&m, &cfg, 1001);
             if !search {
                 rec.search = None;
             }
@@ -634,17 +645,12 @@ mod tests {
     #[test]
     fn searches_again_after_a_push() {
         use crate::controller::adapt::{AdaptiveBalance, IdentifyConfig};
-        use crate::task::episode::Env;
         use crate::task::termination::Termination;
         use crate::task::TaskConfig;
         let m = Model::default();
         let cfg = TaskConfig { velocity_perturbation: 0.15, push_rate: 0.5, ..TaskConfig::balance() };
         let fell = |retry: Real| {
-            let mut env = Env::new(m, 0);
-            env.seed(1013);
-            env.reset(&cfg, &[]).unwrap();
-            let (q1d, q2d) = env.ep.q_target;
-            let mut rec = Recovery::new(&m, BalanceGains::new(&m, q1d, q2d).unwrap()).unwrap();
+            let (mut env, mut rec) = episode_with_layer(&m, &cfg, 1013);
             rec.search = rec.search.map(|c| SearchConfig { retry, ..c });
             let mut estimate = AdaptiveBalance::new(IdentifyConfig::default().prior);
             let period = cfg.control_period;
@@ -670,17 +676,12 @@ mod tests {
     /// runs no search, where from clean observations of the same start it does.
     #[test]
     fn jitter_tells_a_noisy_sensor_and_stops_the_search() {
-        use crate::task::episode::Env;
         use crate::task::TaskConfig;
         use rand_distr::Normal;
         let m = Model::default();
         let cfg = TaskConfig { velocity_perturbation: 0.5, ..TaskConfig::balance() };
         let run = |noise: Real| {
-            let mut env = Env::new(m, 0);
-            env.seed(1001);
-            env.reset(&cfg, &[]).unwrap();
-            let (q1d, q2d) = env.ep.q_target;
-            let mut rec = Recovery::new(&m, BalanceGains::new(&m, q1d, q2d).unwrap()).unwrap();
+            let (mut env, mut rec) = episode_with_layer(&m, &cfg, 1001);
             let mut rng = ChaCha8Rng::seed_from_u64(3);
             let z = Normal::new(0.0, 1.0).unwrap();
             for _ in 0..250 {
